@@ -1,0 +1,169 @@
+"""The `drake-slip` command line.
+
+Every bad argument, bad value or refused output prints one line `drake-slip: error: ...` on
+stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from drake_slip import analysis
+from drake_slip.labels import Mode, Region
+from drake_slip.params import WalkerParams
+
+
+class UsageError(Exception):
+    """A bad command line: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's default prints the whole usage block
+        raise UsageError(message)
+
+
+def _finite(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return x
+
+
+def _mode(text: str) -> Mode:
+    try:
+        return Mode.parse(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _add_params(parser: argparse.ArgumentParser) -> None:
+    d = WalkerParams()
+    group = parser.add_argument_group("walker parameters")
+    group.add_argument("--m1", type=_finite, default=d.m1, help=f"body mass [kg] (default {d.m1})")
+    group.add_argument("--m2", type=_finite, default=d.m2, help=f"foot mass [kg] (default {d.m2})")
+    group.add_argument("--z-c", type=_finite, default=d.z_c, help=f"CoM height [m] (default {d.z_c})")
+    group.add_argument("--g", type=_finite, default=d.g, help=f"gravity [m/s^2] (default {d.g})")
+    group.add_argument("--u-max", type=_finite, default=d.u_max, help=f"CoP offset bound [m] (default {d.u_max})")
+
+
+def _params(args) -> WalkerParams:
+    return WalkerParams(m1=args.m1, m2=args.m2, z_c=args.z_c, g=args.g, u_max=args.u_max)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="drake-slip", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    c = sub.add_parser("classify", help="recoverability of one state (regions, margins, control, step)")
+    c.add_argument("--delta", type=_finite, required=True, help="delta = x_c - x_f [m]")
+    c.add_argument("--delta-dot", type=_finite, required=True, help="d(delta)/dt [m/s]")
+    c.add_argument("--mode", type=_mode, default=Mode.STICK, help="stick | slip-forward | slip-backward")
+    c.add_argument("--mu", type=_finite, required=True, help="friction coefficient under the foot [-]")
+    c.add_argument("--step-margin", type=_finite, default=0.0, help="margin added to the recovery step [m]")
+    c.add_argument("--delay", type=_finite, default=0.0, help="reaction delay before a step [s]")
+    c.add_argument("--max-step", type=_finite, default=math.inf, help="longest possible step [m] (default: none)")
+    c.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    _add_params(c)
+    c.set_defaults(run=_classify)
+
+    return parser
+
+
+def classify_report(delta, delta_dot, p: WalkerParams, mode: Mode, mu: float, *, step_margin=0.0,
+                    delay=0.0, max_step=math.inf) -> dict:
+    """Everything `drake-slip classify` reports about one state, as a JSON-ready dict."""
+    if step_margin < 0:
+        raise ValueError(f"step_margin must be >= 0 [m], got {step_margin}")
+    region = analysis.classify(delta, delta_dot, p, mode, mu)
+    margins = {}
+    for m in Mode:
+        m_rs, m_rf = analysis.margins(delta, delta_dot, p, m, mu)
+        margins[m.label] = {"rs": m_rs, "rf": m_rf}
+    # The step is taken after the reaction delay, with u_max applied meanwhile (bang-bang).
+    u_pre = p.u_max if region is not Region.STABLE else 0.0
+    step = analysis.step_after_delay(delta, delta_dot, delay, p, mode, mu, u_r=u_pre, margin=step_margin)
+    return {
+        "delta": delta,
+        "delta_dot": delta_dot,
+        "mode": mode.label,
+        "mu": mu,
+        "params": p.to_dict(),
+        "region": region.label,
+        "normal_region": analysis.classify(delta, delta_dot, p, Mode.STICK, mu).label,
+        "slip_region": analysis.classify(delta, delta_dot, p, Mode.SLIP_FORWARD, mu).label,
+        "slip_backward_region": analysis.classify(delta, delta_dot, p, Mode.SLIP_BACKWARD, mu).label,
+        "nine_set": analysis.nine_set(delta, delta_dot, p, mu),
+        "s8_exists": analysis.s8_exists(p, mu),
+        "margins": margins,
+        "min_recovery_control": analysis.min_recovery_control(delta, delta_dot, p, mode, mu),
+        "recovery_step": step,
+        "step_needed": region is Region.FALL_PRONE,
+        "one_step_recoverable": analysis.one_step_recoverable(
+            delta, delta_dot, p, mode, mu, delay=delay, max_step=max_step, u_r=u_pre, margin=step_margin
+        ),
+        "latest_step_time": analysis.latest_step_time(
+            delta, delta_dot, p, mode, mu, max_step=max_step, u_r=u_pre, margin=step_margin
+        ),
+        "time_to_safety": analysis.time_to_safety(delta, delta_dot, p, mode, mu, u_r=u_pre),
+        "delay": delay,
+        "max_step": max_step,
+    }
+
+
+def _json_number(x):
+    """JSON has no inf: unbounded times and lengths are written as null."""
+    return x if not isinstance(x, float) or math.isfinite(x) else None
+
+
+def _classify(args) -> int:
+    if args.delay < 0:
+        raise UsageError(f"--delay must be >= 0 [s], got {args.delay}")
+    if args.max_step < 0:
+        raise UsageError(f"--max-step must be >= 0 [m], got {args.max_step}")
+    report = classify_report(
+        args.delta, args.delta_dot, _params(args), args.mode, args.mu,
+        step_margin=args.step_margin, delay=args.delay, max_step=args.max_step,
+    )
+    if args.json:
+        clean = {k: _json_number(v) for k, v in report.items()}
+        print(json.dumps(clean, indent=2))
+        return 0
+    m = report["margins"]
+    lines = [
+        f"state           delta = {args.delta:+.4f} m, delta_dot = {args.delta_dot:+.4f} m/s, "
+        f"mode {report['mode']}, mu = {args.mu}",
+        f"region          {report['region']} (in {report['mode']})",
+        f"pair            normal {report['normal_region']}, slip {report['slip_region']} -> S{report['nine_set']}",
+        "margins [m]     " + ", ".join(f"{k}: rs {v['rs']:+.4f} rf {v['rf']:+.4f}" for k, v in m.items()),
+        f"min control     u* = {report['min_recovery_control']:+.4f} m (u_max = {args.u_max})",
+        f"recovery step   {report['recovery_step']:+.4f} m behind the foot"
+        + (" (needed)" if report["step_needed"] else " (not needed)")
+        + (f", after a {args.delay} s delay" if args.delay else ""),
+        f"one step        {'recovers' if report['one_step_recoverable'] else 'does not recover'}"
+        f" (max step {args.max_step} m); latest step at t = {report['latest_step_time']:.4f} s",
+    ]
+    print("\n".join(lines))
+    return 0
+
+
+def main(argv=None) -> int:
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        return args.run(args)
+    except (UsageError, ValueError, FileExistsError) as e:
+        print(f"drake-slip: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("drake-slip: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
