@@ -114,6 +114,11 @@ def _step_limit(max_step):
     return _nonnegative("max_step", max_step)
 
 
+def _scalars(*xs) -> bool:
+    """True for plain finite floats: the control loop's hot path skips numpy for them."""
+    return all(type(x) is float and math.isfinite(x) for x in xs)
+
+
 def _omega_k(p: WalkerParams, mode, mu):
     """(omega [1/s], k [m]) of the mode: delta_ddot = omega^2 (delta + k + r1 u_r)."""
     if isinstance(mode, Mode):
@@ -158,6 +163,11 @@ def divergent_margin(delta, delta_dot, p: WalkerParams, mode, mu, u_r=0.0):
     m(t) = m(0) exp(omega t) under constant u_r (MODEL.md 2): m > 0 ends moving forward past the
     foot, m < 0 falls back behind it, m = 0 creeps to the saddle.
     """
+    if _scalars(delta, delta_dot, mu, u_r) and isinstance(mode, Mode) and mu >= 0.0:  # the control loop
+        if mode is Mode.STICK:
+            return delta + delta_dot / p.omega_n + p.r1 * u_r
+        k = mu * p.z_c if mode is Mode.SLIP_FORWARD else -mu * p.z_c
+        return delta + delta_dot / p.omega_s + k + p.r1 * u_r
     p = _params(p)
     w, k = _omega_k(p, _mode(mode), _mu(mu))
     return _real("delta", delta) + _real("delta_dot", delta_dot) / w + k + p.r1 * _real("u_r", u_r)
@@ -176,7 +186,7 @@ def margins(delta, delta_dot, p: WalkerParams, mode, mu):
 # ---------------------------------------------------------------------------------------------
 # Regions (Definition 1, Proposition 1; MODEL.md 3.2 and 4)
 
-_BLOCK = 1 << 14  # elements per block of the large-array path: keeps temporaries in L2 cache
+_BLOCK = 1 << 15  # elements per block of the large-array path: keeps temporaries in L2 cache
 
 
 def classify(delta, delta_dot, p: WalkerParams, mode, mu):
@@ -241,19 +251,15 @@ def _classify_blocked(d: np.ndarray, v: np.ndarray, w: float, k: float, a: float
         mb, lob, hib = m[:n], lo[:n], hi[:n]
         np.divide(v[start:stop], w, out=mb)
         np.add(mb, d[start:stop], out=mb)
-        # NaN or inf anywhere makes the block's sum non-finite: a cheap check on the hot path.
+        # NaN or inf anywhere makes the block's sum non-finite: a cheap check on the hot path,
+        # made exact (the sum of huge finite margins may overflow) only when it fires.
         if not math.isfinite(mb.sum()):
-            _raise_nonfinite(d[start:stop], v[start:stop])
+            require_finite_array("delta", d[start:stop])
+            require_finite_array("delta_dot", v[start:stop])
         np.less_equal(mb, -k, out=lob)
         np.less_equal(mb, -(k + a), out=hib)
         np.add(lob.view(np.int8), hib.view(np.int8), out=out[start:stop])
     return out.reshape(shape)
-
-
-def _raise_nonfinite(d, v):
-    require_finite_array("delta", d)
-    require_finite_array("delta_dot", v)
-    raise ValueError("delta and delta_dot are too large: |delta + delta_dot/omega| overflows")
 
 
 # S-number of each (normal, forward-slip) label pair, MODEL.md 3.4: S1-S5 reach delta_dot -> inf
@@ -571,6 +577,8 @@ def latest_step_time(delta, delta_dot, p: WalkerParams, mode, mu, *, max_step, u
 
 def friction_cone_margin(delta, u_r, p: WalkerParams, mu):
     """r1 mu z_c - |delta + r1 u_r| [m]: >= 0 iff a resting foot sticks (|F_x| <= mu F_z)."""
+    if _scalars(delta, u_r, mu) and mu >= 0.0:
+        return p.r1 * mu * p.z_c - abs(delta + p.r1 * u_r)
     p = _params(p)
     return p.r1 * _mu(mu) * p.z_c - np.abs(_real("delta", delta) + p.r1 * _real("u_r", u_r))
 
@@ -579,23 +587,29 @@ def mode_at_rest(delta, u_r, p: WalkerParams, mu):
     """Contact mode of a foot at rest (slip onset, or the end of a slip; MODEL.md 1 table).
 
     STICK inside the cone; SLIP_FORWARD if delta + r1 u_r < -r1 mu z_c (CoM far behind, heel
-    strike); SLIP_BACKWARD if delta + r1 u_r > r1 mu z_c (CoM far ahead, push-off).
+    strike); SLIP_BACKWARD if delta + r1 u_r > r1 mu z_c (CoM far ahead, push-off). A Mode for
+    scalar input, an int8 array of Mode values otherwise.
     """
-    p = _params(p)
-    mu = _mu(mu)
-    s = _real("delta", delta) + p.r1 * _real("u_r", u_r)
+    if not _scalars(delta, u_r, mu):
+        p = _params(p)
+        mu = _mu(mu)
+        delta, u_r = _real("delta", delta), _real("u_r", u_r)
+    s = delta + p.r1 * u_r
     limit = p.r1 * mu * p.z_c
     if np.ndim(s) == 0 and np.ndim(limit) == 0:
         if s < -limit:
             return Mode.SLIP_FORWARD
         return Mode.SLIP_BACKWARD if s > limit else Mode.STICK
-    return np.select([s < -limit, s > limit], [Mode.SLIP_FORWARD, Mode.SLIP_BACKWARD], Mode.STICK).astype(np.int8)
+    modes = np.select([s < -limit, s > limit], [Mode.SLIP_FORWARD, Mode.SLIP_BACKWARD], Mode.STICK)
+    return modes.astype(np.int8)
 
 
 def com_acceleration(delta, u_r, p: WalkerParams):
     """x_c_ddot = omega_n^2 (delta + r1 u_r) [m/s^2], in every contact mode (MODEL.md 1)."""
-    p = _params(p)
-    return p.omega_n**2 * (_real("delta", delta) + p.r1 * _real("u_r", u_r))
+    if not _scalars(delta, u_r):
+        p = _params(p)
+        delta, u_r = _real("delta", delta), _real("u_r", u_r)
+    return p.g / p.z_c * (delta + p.r1 * u_r)
 
 
 def foot_acceleration(delta, u_r, p: WalkerParams, mode, mu):
@@ -603,6 +617,11 @@ def foot_acceleration(delta, u_r, p: WalkerParams, mode, mu):
 
     Kinetic friction F_x = -mu F_z sgn(x_f_dot) opposes the slide (erratum 2: not +mu F_z).
     """
+    if _scalars(delta, u_r, mu) and isinstance(mode, Mode):
+        if mode is Mode.STICK:
+            return 0.0
+        k = mu * p.z_c if mode is Mode.SLIP_FORWARD else -mu * p.z_c
+        return -(p.m1 * p.g / (p.m2 * p.z_c)) * (delta + p.r1 * (u_r + k))
     p = _params(p)
     mode = _mode(mode)
     _, k = _omega_k(p, mode, _mu(mu))

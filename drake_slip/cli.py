@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 
 from drake_slip import analysis
@@ -20,7 +21,16 @@ class UsageError(Exception):
     """A bad command line: reported in one line, exit status 2."""
 
 
+# Python 3.11's argparse takes only -5 and -.5 for negative numbers, so `--delta -1e-3` (and
+# `--delta -inf`, which should get the "must be finite" message) would read as a missing value.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def error(self, message):  # argparse's default prints the whole usage block
         raise UsageError(message)
 
@@ -117,7 +127,11 @@ def classify_report(delta, delta_dot, p: WalkerParams, mode: Mode, mu: float, *,
 
 
 def _json_number(x):
-    """JSON has no inf: unbounded times and lengths are written as null."""
+    """JSON has no inf: unbounded times and lengths are written as null, in nested values too."""
+    if isinstance(x, dict):
+        return {k: _json_number(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_number(v) for v in x]
     return x if not isinstance(x, float) or math.isfinite(x) else None
 
 
@@ -131,8 +145,7 @@ def _classify(args) -> int:
         step_margin=args.step_margin, delay=args.delay, max_step=args.max_step,
     )
     if args.json:
-        clean = {k: _json_number(v) for k, v in report.items()}
-        print(json.dumps(clean, indent=2))
+        print(json.dumps(_json_number(report), indent=2, allow_nan=False))
         return 0
     m = report["margins"]
     lines = [

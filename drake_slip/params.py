@@ -6,6 +6,7 @@ visualizer, so they cannot disagree about the model.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -101,9 +102,13 @@ class Terrain:
             values += [mu, self.mu]
         object.__setattr__(self, "_edges", np.array(edges, dtype=float))
         object.__setattr__(self, "_values", np.array(values, dtype=float))
+        object.__setattr__(self, "_edge_list", edges)
+        object.__setattr__(self, "_value_list", values)
 
     def mu_at(self, x):
         """Friction coefficient [-] at ground position(s) x [m]; broadcasts over arrays."""
+        if isinstance(x, (float, int)):  # the plant's hot path: no numpy call on scalars
+            return self._value_list[bisect.bisect_right(self._edge_list, x)]
         if np.ndim(x) == 0:
             return float(self._values[np.searchsorted(self._edges, float(x), side="right")])
         return self._values[np.searchsorted(self._edges, np.asarray(x, dtype=float), side="right")]

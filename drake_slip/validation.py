@@ -11,17 +11,18 @@ import math
 import numpy as np
 
 
-def _as_float(name: str, value) -> float:
+def _as_float(name: str, value, allowed: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         if isinstance(value, np.ndarray) and value.ndim == 0:
-            return _as_float(name, value.item())
-        raise ValueError(f"{name} must be a real number, got {value!r}")
+            return _as_float(name, value.item(), allowed)
+        # Name the allowed range here too: a wrong type is a bad value like any other.
+        raise ValueError(f"{name} must be a real number ({allowed}), got {value!r}")
     return float(value)
 
 
 def require_finite(name: str, value) -> float:
     """`value` as a float; ValueError unless it is a finite real number."""
-    x = _as_float(name, value)
+    x = _as_float(name, value, "finite")
     if not math.isfinite(x):
         raise ValueError(f"{name} must be finite, got {x}")
     return x
@@ -29,7 +30,7 @@ def require_finite(name: str, value) -> float:
 
 def require_positive(name: str, value) -> float:
     """`value` as a float; ValueError unless it is finite and > 0."""
-    x = _as_float(name, value)
+    x = _as_float(name, value, "finite and > 0")
     if not (math.isfinite(x) and x > 0.0):
         raise ValueError(f"{name} must be finite and > 0, got {x}")
     return x
@@ -37,7 +38,7 @@ def require_positive(name: str, value) -> float:
 
 def require_nonnegative(name: str, value) -> float:
     """`value` as a float; ValueError unless it is finite and >= 0."""
-    x = _as_float(name, value)
+    x = _as_float(name, value, "finite and >= 0")
     if not (math.isfinite(x) and x >= 0.0):
         raise ValueError(f"{name} must be finite and >= 0, got {x}")
     return x

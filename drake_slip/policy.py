@@ -1,0 +1,155 @@
+"""The slip-recovery decision of paper section IV.A as a pure function, one call per control tick.
+
+`decide` is what `systems.RecoveryController` computes at each sample; any other engine calling
+it makes the same decisions. Scalars only (it runs in the control loop).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from drake_slip import analysis
+from drake_slip.hybrid import STEP_MODELS, StepCommand, StepKind, WalkerState
+from drake_slip.labels import Mode, Region
+from drake_slip.params import Terrain, WalkerParams
+from drake_slip.validation import require_finite, require_nonnegative, require_positive
+
+
+@dataclass(frozen=True, kw_only=True)
+class RecoveryPolicy:
+    """How the controller recovers (paper IV.A); units in brackets."""
+
+    desired_state: tuple[float, float] | None = None  # x^d = (delta_d [m], delta_dot_d [m/s]) for
+    #   the stable-region law (14)/(15); None: u_r = 0 while stable
+    hysteresis: float = 0.005  # bang-bang releases u_max once m_rs exceeds this [m], >= 0
+    step_margin: float = 0.02  # added to the minimal recovery step [m], >= 0
+    reaction_delay: float = 0.0  # from detecting fall-prone to the recovery step's touchdown [s], >= 0
+    max_step_length: float = math.inf  # longest recovery step |x_st| [m], > 0
+    steps_enabled: bool = True  # False: never take a recovery step (ankle only)
+
+    def __post_init__(self):
+        if self.desired_state is not None:
+            if len(self.desired_state) != 2:
+                raise ValueError("desired_state must be (delta_d [m], delta_dot_d [m/s])")
+            object.__setattr__(
+                self,
+                "desired_state",
+                (require_finite("desired_state[0]", self.desired_state[0]),
+                 require_finite("desired_state[1]", self.desired_state[1])),
+            )
+        object.__setattr__(self, "hysteresis", require_nonnegative("hysteresis", self.hysteresis))
+        object.__setattr__(self, "step_margin", require_nonnegative("step_margin", self.step_margin))
+        object.__setattr__(self, "reaction_delay", require_nonnegative("reaction_delay", self.reaction_delay))
+        if self.max_step_length != math.inf:
+            object.__setattr__(self, "max_step_length", require_positive("max_step_length", self.max_step_length))
+        if not isinstance(self.steps_enabled, bool):
+            raise ValueError(f"steps_enabled must be True or False, got {self.steps_enabled!r}")
+
+
+class Memory(NamedTuple):
+    """What the controller remembers between ticks."""
+
+    ankle_active: bool = False  # bang-bang u_max is on
+    fall_prone_since: float = math.nan  # [s] when the state became fall-prone; NaN while it is not
+
+
+class Decision(NamedTuple):
+    u_r: float  # commanded CoP offset [m], |u_r| <= u_max
+    step: StepCommand  # passed to the plant's step_command input
+    region: Region  # of the state in its current contact mode
+    memory: Memory  # for the next tick
+
+
+def decide(
+    policy: RecoveryPolicy,
+    p: WalkerParams,
+    terrain: Terrain,
+    step_model: str,
+    x: WalkerState,
+    mode: Mode,
+    t: float,
+    memory: Memory,
+    nominal_step: StepCommand | None = None,
+) -> Decision:
+    """The controller's decision at time t [s] for state x in contact mode `mode`.
+
+    stable: the tracking law (14)/(15) toward policy.desired_state, used only when it reaches
+    the target, clipped to u_max (else u_r = 0); recoverable: bang-bang u_max with hysteresis;
+    fall-prone: u_max and, after the reaction delay, a recovery step at the placement of
+    MODEL.md 3.6 plus the margin. Otherwise the gait's `nominal_step` is passed through.
+    """
+    mu = terrain.mu_at(x.x_f)
+    delta, delta_dot = x.delta, x.delta_dot
+    m_rs = analysis.divergent_margin(delta, delta_dot, p, mode, mu)
+    region = analysis.classify(delta, delta_dot, p, mode, mu)
+    u_r, active = analysis.bang_bang_control(m_rs, memory.ankle_active, p, policy.hysteresis)
+    if not active and region is Region.STABLE and policy.desired_state is not None:
+        u_r = _tracking(policy.desired_state, delta, delta_dot, p, mode, mu)
+
+    since = memory.fall_prone_since
+    step = nominal_step if nominal_step is not None else StepCommand(StepKind.NONE, 0.0, 0.0)
+    if region is Region.FALL_PRONE and policy.steps_enabled:
+        if math.isnan(since):
+            since = t
+        # A tiny tolerance: ticks are floating-point multiples of the period.
+        if t >= since + policy.reaction_delay - 1e-9:
+            landing = recovery_landing(policy, p, terrain, step_model, x, mode, u_r)
+            step = StepCommand(StepKind.NOW, 0.0, landing)
+    else:
+        since = math.nan
+    return Decision(u_r, step, region, Memory(active, since))
+
+
+def _tracking(desired, delta, delta_dot, p, mode, mu) -> float:
+    if delta == desired[0]:
+        return 0.0
+    control = analysis.tracking_control(delta, delta_dot, desired[0], desired[1], p, mode, mu)
+    if not control.reaches:
+        return 0.0
+    return min(max(control.u_r, -p.u_max), p.u_max)
+
+
+def recovery_landing(
+    policy: RecoveryPolicy, p: WalkerParams, terrain: Terrain, step_model: str, x: WalkerState, mode: Mode,
+    u_r: float,
+) -> float:
+    """delta+ [m] of the shortest recovery step that makes the state stable where it lands.
+
+    With the paper's step model a sliding foot lands sliding (delta_dot continuous) and the
+    slip-mode formula x_st = -(delta + delta_dot/omega_s + k) applies; a foot landing at rest
+    has delta_dot+ = x_c_dot and sticks or slips by the friction cone at the landing point, so
+    the shortest step stable in the mode it lands in is taken. The friction coefficient is the
+    one where the foot lands. The step is clipped to policy.max_step_length.
+    """
+    if step_model not in STEP_MODELS:
+        raise ValueError(f"step_model must be one of {STEP_MODELS}, got {step_model!r}")
+    mu = terrain.mu_at(x.x_f)
+    landing = x.delta
+    for _ in range(2):  # the landing point may lie on another friction patch: look there once
+        landing = _stable_landing(p, step_model, x, mode, u_r, mu, policy.step_margin)
+        mu_there = terrain.mu_at(x.x_c - landing)
+        if mu_there == mu:
+            break
+        mu = mu_there
+    x_st = min(max(landing - x.delta, -policy.max_step_length), policy.max_step_length)
+    return x.delta + x_st
+
+
+def _stable_landing(p, step_model, x: WalkerState, mode, u_r, mu, margin) -> float:
+    if step_model == "paper" and x.x_f_dot != 0.0:
+        # Lands sliding in the same mode, delta_dot unchanged: delta+ on B^rs plus the margin.
+        return x.delta + analysis.recovery_step(x.delta, x.delta_dot, p, mode, mu, margin)
+    v = x.x_c_dot  # delta_dot after landing at rest
+    limit = p.r1 * mu * p.z_c
+    shift = p.r1 * u_r
+    # Candidates from the shortest step up: the new foot slips forward (CoM far behind it),
+    # sticks, or slips backward; each stable in the mode it lands in.
+    forward = -v / p.omega_s - mu * p.z_c + margin
+    if forward + shift < -limit:
+        return forward
+    stick = max(-v / p.omega_n + margin, -limit - shift)
+    if stick + shift <= limit:
+        return stick
+    return max(limit - shift + 1e-9, mu * p.z_c - v / p.omega_s + margin)

@@ -1,0 +1,304 @@
+"""TwoMassLipmPlant: the hybrid stick/slip two-mass LIPM as a Drake LeafSystem."""
+
+from __future__ import annotations
+
+import math
+
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, UnrestrictedUpdateEvent, WitnessFunctionDirection
+
+from drake_slip import analysis
+from drake_slip.hybrid import (
+    STEP_MODELS,
+    EventKind,
+    EventLog,
+    EventRecord,
+    StepCommand,
+    StepKind,
+    WalkerState,
+    flow,
+    saturate,
+    slip_direction,
+    slip_end_reset,
+    step_reset,
+)
+from drake_slip.labels import Mode
+from drake_slip.params import Terrain, WalkerParams
+from drake_slip.validation import require_positive
+
+
+class TwoMassLipmPlant(LeafSystem):
+    """The two-mass LIPM of the paper with a stance foot that sticks or slides (MODEL.md 1).
+
+    .. pydrake_system::
+
+        name: TwoMassLipmPlant
+        input_ports:
+        - ankle_cop_offset
+        - step_command
+        output_ports:
+        - state
+        - contact_mode
+        - delta
+        - applied_cop_offset
+        - friction_coefficient
+        - events
+
+    State: continuous [x_c, x_c_dot, x_f, x_f_dot] [m, m/s, m, m/s], absolute positions along
+    the ground (x forward); the contact mode (a Mode value) in a discrete state changed only by
+    events; the held ankle input; and the log of hybrid events (abstract state).
+
+    Inputs: ``ankle_cop_offset`` u_r = x_f - u [m], the CoP behind the foot point, saturated at
+    +-u_max (the applied value is on ``applied_cop_offset``); ``step_command``
+    [kind, trigger_delta, landing_delta] (see hybrid.StepCommand): a heel strike when delta
+    rises through trigger_delta, or a step at the next control sample, landing so that
+    delta+ = landing_delta. Either input may be left unconnected (u_r = 0; no steps).
+
+    Sampling: with a ``control_period`` [s] the plant holds the ankle input between samples
+    (zero-order hold) and, at each sample, performs a requested step and re-checks the friction
+    cone, so a slip caused by an input jump or by a step landing outside the cone starts at that
+    very instant (a witness function cannot see an input jump; DRAKE_NOTES 0.3, pattern V4).
+    With ``control_period=None`` the input acts continuously and the same checks run at the
+    start of every integration step.
+
+    Witness functions (created once, chosen by the stored mode):
+    - slip_onset (sticking): r1 mu(x_f) z_c - |delta + r1 u_r|; triggers when it reaches 0.
+    - slip_end_forward / slip_end_backward (slipping): +-x_f_dot; triggers when the foot stops.
+    - touchdown (a heel strike is armed): delta - trigger_delta; triggers when it reaches 0.
+    """
+
+    def __init__(
+        self,
+        *,
+        params: WalkerParams | None = None,
+        terrain: Terrain | None = None,
+        step_model: str = "paper",
+        control_period: float | None = 1e-3,
+    ):
+        super().__init__()
+        self.params = params if params is not None else WalkerParams()
+        self.terrain = terrain if terrain is not None else Terrain()
+        if not isinstance(self.params, WalkerParams):
+            raise ValueError(f"params must be a WalkerParams, got {type(self.params).__name__}")
+        if not isinstance(self.terrain, Terrain):
+            raise ValueError(f"terrain must be a Terrain, got {type(self.terrain).__name__}")
+        if step_model not in STEP_MODELS:
+            raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {step_model!r}")
+        self.step_model = step_model
+        self.control_period = None if control_period is None else require_positive("control_period", control_period)
+
+        self._x = self.DeclareContinuousState(4)
+        self._mode = self.DeclareDiscreteState(1)
+        self._held_u = self.DeclareDiscreteState(1)
+        self._log = self.DeclareAbstractState(AbstractValue.Make(EventLog()))
+
+        self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
+        self._step_in = self.DeclareVectorInputPort("step_command", 3)
+
+        self.DeclareStateOutputPort("state", self._x)
+        self.DeclareStateOutputPort("contact_mode", self._mode)
+        self.DeclareVectorOutputPort(
+            "delta", 2, self._calc_delta, prerequisites_of_calc={self.xc_ticket()}
+        )
+        u_ticket = self.discrete_state_ticket(self._held_u) if self.control_period else self.all_input_ports_ticket()
+        self.DeclareVectorOutputPort(
+            "applied_cop_offset", 1, self._calc_applied_u, prerequisites_of_calc={u_ticket}
+        )
+        self.DeclareVectorOutputPort(
+            "friction_coefficient", 1, self._calc_mu, prerequisites_of_calc={self.xc_ticket()}
+        )
+        self.DeclareStateOutputPort("events", self._log)
+
+        kPos = WitnessFunctionDirection.kPositiveThenNonPositive
+        kNeg = WitnessFunctionDirection.kNegativeThenNonNegative
+        self._w_onset = self.MakeWitnessFunction(
+            "slip_onset", kPos, self._onset_guard, UnrestrictedUpdateEvent(self._on_slip_onset)
+        )
+        self._w_end_forward = self.MakeWitnessFunction(
+            "slip_end_forward", kPos, lambda c: self._state(c).x_f_dot, UnrestrictedUpdateEvent(self._on_slip_end)
+        )
+        self._w_end_backward = self.MakeWitnessFunction(
+            "slip_end_backward", kPos, lambda c: -self._state(c).x_f_dot, UnrestrictedUpdateEvent(self._on_slip_end)
+        )
+        self._w_touchdown = self.MakeWitnessFunction(
+            "touchdown", kNeg, self._touchdown_guard, UnrestrictedUpdateEvent(self._on_touchdown)
+        )
+        self._mode_witnesses = {
+            Mode.STICK: [self._w_onset],
+            Mode.SLIP_FORWARD: [self._w_end_forward],
+            Mode.SLIP_BACKWARD: [self._w_end_backward],
+        }
+        if self.control_period:
+            self.DeclarePeriodicUnrestrictedUpdateEvent(self.control_period, 0.0, self._on_sample)
+        else:
+            self.DeclarePerStepUnrestrictedUpdateEvent(self._on_sample)
+
+    # -- Context access ---------------------------------------------------------------------
+
+    def _state(self, context) -> WalkerState:
+        return WalkerState(*context.get_continuous_state_vector().CopyToVector().tolist())
+
+    def _mode_of(self, context) -> Mode:
+        return Mode(int(context.get_discrete_state(self._mode).GetAtIndex(0)))
+
+    def _commanded_u(self, context) -> float:
+        if not self._u_in.HasValue(context):
+            return 0.0
+        return saturate(float(self._u_in.Eval(context)[0]), self.params)
+
+    def _applied_u(self, context) -> float:
+        if self.control_period:
+            return context.get_discrete_state(self._held_u).GetAtIndex(0)
+        return self._commanded_u(context)
+
+    def _step_command(self, context) -> StepCommand | None:
+        if not self._step_in.HasValue(context):
+            return None
+        return StepCommand(*self._step_in.Eval(context).tolist())
+
+    def set_state(self, context, *, x_c: float, x_c_dot: float, x_f: float, x_f_dot: float = 0.0,
+                  mode: Mode | str | None = None, u_r: float = 0.0) -> None:
+        """Set the walker's state [m, m/s, m, m/s] in `context`.
+
+        mode None picks the consistent one: sliding in the direction of x_f_dot, else stick or
+        slip by the friction cone at x_f under the held CoP offset u_r [m].
+        """
+        x = WalkerState(*(float(v) for v in (x_c, x_c_dot, x_f, x_f_dot)))
+        for name, v in zip(WalkerState._fields, x, strict=True):
+            if not math.isfinite(v):
+                raise ValueError(f"{name} must be finite, got {v}")
+        u = saturate(float(u_r), self.params)
+        if mode is None:
+            if x.x_f_dot != 0.0:
+                mode = Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
+            else:
+                mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
+        mode = Mode.parse(mode)
+        if (mode is Mode.STICK and x.x_f_dot != 0.0) or (mode is Mode.SLIP_FORWARD and x.x_f_dot < 0.0) or (
+            mode is Mode.SLIP_BACKWARD and x.x_f_dot > 0.0
+        ):
+            raise ValueError(f"mode {mode.label} is inconsistent with x_f_dot = {x.x_f_dot}")
+        context.SetContinuousState(list(x))
+        context.SetDiscreteState(self._mode, [float(mode)])
+        context.SetDiscreteState(self._held_u, [u])
+
+    def get_state(self, context) -> WalkerState:
+        """The continuous state in `context`."""
+        return self._state(context)
+
+    def get_mode(self, context) -> Mode:
+        """The stored contact mode in `context`."""
+        return self._mode_of(context)
+
+    def get_events(self, context) -> tuple[EventRecord, ...]:
+        """The hybrid events recorded so far in `context`."""
+        return context.get_abstract_state(self._log).get_value().records
+
+    # -- Outputs and dynamics -----------------------------------------------------------------
+
+    def _calc_delta(self, context, output):
+        x = self._state(context)
+        output.SetFromVector([x.delta, x.delta_dot])
+
+    def _calc_applied_u(self, context, output):
+        output.SetAtIndex(0, self._applied_u(context))
+
+    def _calc_mu(self, context, output):
+        output.SetAtIndex(0, self.terrain.mu_at(self._state(context).x_f))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        x = self._state(context)
+        mu = self.terrain.mu_at(x.x_f)
+        rates = flow(x, self._applied_u(context), self.params, self._mode_of(context), mu)
+        derivatives.get_mutable_vector().SetFromVector(rates)
+
+    def DoGetWitnessFunctions(self, context):
+        witnesses = self._mode_witnesses[self._mode_of(context)]
+        command = self._step_command(context)
+        if command is not None and int(command.kind) == StepKind.HEEL_STRIKE:
+            return witnesses + [self._w_touchdown]
+        return witnesses
+
+    # -- Guards ---------------------------------------------------------------------------------
+
+    def _onset_guard(self, context) -> float:
+        x = self._state(context)
+        return analysis.friction_cone_margin(x.delta, self._applied_u(context), self.params, self.terrain.mu_at(x.x_f))
+
+    def _touchdown_guard(self, context) -> float:
+        command = self._step_command(context)
+        return self._state(context).delta - command.trigger_delta
+
+    # -- Events ---------------------------------------------------------------------------------
+
+    def _record(self, t, kind, before, mode_before, after, mode_after) -> EventRecord:
+        return EventRecord(t, kind, before, mode_before, after, mode_after, self.terrain.mu_at(after.x_f))
+
+    def _commit(self, context, state, x: WalkerState, mode: Mode, records: list) -> None:
+        state.get_mutable_continuous_state().SetFromVector(list(x))
+        state.get_mutable_discrete_state(self._mode).SetAtIndex(0, float(mode))
+        if records:
+            log = context.get_abstract_state(self._log).get_value()
+            state.get_mutable_abstract_state(self._log).set_value(log.appended(*records))
+
+    def _check_cone(self, t, x: WalkerState, mode: Mode, u: float, records: list) -> Mode:
+        """A resting foot outside the friction cone starts to slide now."""
+        if mode is not Mode.STICK:
+            return mode
+        new_mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
+        if new_mode is not Mode.STICK:
+            records.append(self._record(t, EventKind.SLIP_ONSET, x, mode, x, new_mode))
+        return new_mode
+
+    def _step(self, t, x: WalkerState, mode: Mode, landing_delta: float, kind: EventKind, u: float, records):
+        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model)
+        records.append(self._record(t, kind, x, mode, x_new, mode_new))
+        return x_new, self._check_cone(t, x_new, mode_new, u, records)
+
+    def _on_slip_onset(self, context, event, state):
+        x, u = self._state(context), self._applied_u(context)
+        mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
+        if mode is Mode.STICK:  # localized a hair before the edge: slide the way it is heading
+            mode = slip_direction(x, u, self.params)
+        record = self._record(context.get_time(), EventKind.SLIP_ONSET, x, Mode.STICK, x, mode)
+        self._commit(context, state, x, mode, [record])
+
+    def _on_slip_end(self, context, event, state):
+        x, mode = self._state(context), self._mode_of(context)
+        x_new, mode_new = slip_end_reset(x, self._applied_u(context), self.params, self.terrain.mu_at(x.x_f))
+        record = self._record(context.get_time(), EventKind.SLIP_END, x, mode, x_new, mode_new)
+        self._commit(context, state, x_new, mode_new, [record])
+
+    def _on_touchdown(self, context, event, state):
+        command = self._step_command(context)
+        records = []
+        x, mode = self._step(
+            context.get_time(), self._state(context), self._mode_of(context), command.landing_delta,
+            EventKind.HEEL_STRIKE, self._applied_u(context), records,
+        )
+        self._commit(context, state, x, mode, records)
+
+    def _on_sample(self, context, state):
+        t = context.get_time()
+        u = self._commanded_u(context)
+        if self.control_period:
+            state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
+        x, mode = self._state(context), self._mode_of(context)
+        records = []
+        command = self._step_command(context)
+        if command is not None and int(command.kind) == StepKind.NOW:
+            x, mode = self._step(t, x, mode, command.landing_delta, EventKind.RECOVERY_STEP, u, records)
+        elif mode is not Mode.STICK and _sliding_backwards_into_rest(x, mode):
+            # The slip-end witness needs a positive foot speed first; a slide that stopped right
+            # at its onset never gave it one.
+            x_new, mode_new = slip_end_reset(x, u, self.params, self.terrain.mu_at(x.x_f))
+            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, mode_new))
+            x, mode = x_new, mode_new
+        mode = self._check_cone(t, x, mode, u, records)
+        if records:
+            self._commit(context, state, x, mode, records)
+
+
+def _sliding_backwards_into_rest(x: WalkerState, mode: Mode) -> bool:
+    """A foot 'sliding' against its mode's direction: its slip is over."""
+    return x.x_f_dot < 0.0 if mode is Mode.SLIP_FORWARD else x.x_f_dot > 0.0

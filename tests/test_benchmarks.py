@@ -1,0 +1,53 @@
+"""The benchmark scripts run and print their tables (no timing assertions: speed is not a unit test)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+CLASSIFY_ROWS = (
+    "classify, vectorized",
+    "memory copy of the inputs",
+    "classify / copy",
+    "classify, scalar call",
+    "per-tick decision",
+)
+
+
+def _value(rest: str) -> float:
+    """The first number of a row after its name, skipping parenthesized remarks like "(2e+03 states)"."""
+    for token in rest.split(")")[-1].split():
+        try:
+            return float(token)
+        except ValueError:
+            continue
+    raise AssertionError(f"no number in {rest!r}")
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=300, check=False)
+
+
+def test_bench_classify_prints_its_table():
+    """bench_classify.py with a tiny --n exits 0 and prints every row with a value, and PASS/MISS where targeted."""
+    done = _run(str(BENCHMARKS / "bench_classify.py"), "--n", "2000", "--repeats", "1", "--batches", "2")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert any(line.startswith("benchmark (median)") for line in lines), done.stdout
+    for name in CLASSIFY_ROWS:
+        row = [line for line in lines if line.startswith(name)]
+        assert len(row) == 1, f"row {name!r} missing or repeated in:\n{done.stdout}"
+        assert _value(row[0][len(name) :]) > 0.0, row[0]
+        if name.startswith(("classify, vectorized", "per-tick decision")):
+            assert row[0].split()[-1] in ("PASS", "MISS"), row[0]
+
+
+def test_run_all_lists_every_bench_script():
+    """run_all.py --list names every benchmarks/bench_*.py script, bench_classify.py among them."""
+    done = _run(str(BENCHMARKS / "run_all.py"), "--list")
+    assert done.returncode == 0, done.stderr
+    expected = sorted(p.name for p in BENCHMARKS.glob("bench_*.py"))
+    assert done.stdout.split() == expected
+    assert "bench_classify.py" in expected
