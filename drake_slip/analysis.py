@@ -116,7 +116,10 @@ def _step_limit(max_step):
 
 def _scalars(*xs) -> bool:
     """True for plain finite floats: the control loop's hot path skips numpy for them."""
-    return all(type(x) is float and math.isfinite(x) for x in xs)
+    for x in xs:
+        if type(x) is not float:
+            return False
+    return math.isfinite(sum(xs))  # an overflowing sum only sends finite input the slow way
 
 
 def _omega_k(p: WalkerParams, mode, mu):
@@ -224,7 +227,8 @@ def classify(delta, delta_dot, p: WalkerParams, mode, mu):
 
 def _classify_scalar(d: float, v: float, p: WalkerParams, mode: Mode, mu: float, a: float) -> Region:
     if not (math.isfinite(d) and math.isfinite(v)):
-        raise ValueError(f"delta and delta_dot must be finite, got {d}, {v}")
+        require_finite("delta", d)  # name the offending field, as every other path does
+        require_finite("delta_dot", v)
     if not (math.isfinite(mu) and mu >= 0.0):
         raise ValueError(f"mu must be finite and >= 0, got {mu}")
     if mode is Mode.STICK:
@@ -495,6 +499,8 @@ def bang_bang_control(m_rs, active, p: WalkerParams, hysteresis: float):
     p = _params(p)
     h = require_nonnegative("hysteresis", hysteresis)
     if _is_scalar(m_rs):
+        if not math.isfinite(m_rs):  # NaN compares False: it would silently read as "stable"
+            raise ValueError(f"m_rs must be finite, got {m_rs}")
         on = m_rs <= h if active else m_rs <= 0.0
         return (p.u_max if on else 0.0), on
     m_rs = require_finite_array("m_rs", m_rs)
@@ -590,7 +596,7 @@ def mode_at_rest(delta, u_r, p: WalkerParams, mu):
     strike); SLIP_BACKWARD if delta + r1 u_r > r1 mu z_c (CoM far ahead, push-off). A Mode for
     scalar input, an int8 array of Mode values otherwise.
     """
-    if not _scalars(delta, u_r, mu):
+    if not (_scalars(delta, u_r, mu) and mu >= 0.0):
         p = _params(p)
         mu = _mu(mu)
         delta, u_r = _real("delta", delta), _real("u_r", u_r)
@@ -617,7 +623,7 @@ def foot_acceleration(delta, u_r, p: WalkerParams, mode, mu):
 
     Kinetic friction F_x = -mu F_z sgn(x_f_dot) opposes the slide (erratum 2: not +mu F_z).
     """
-    if _scalars(delta, u_r, mu) and isinstance(mode, Mode):
+    if _scalars(delta, u_r, mu) and mu >= 0.0 and isinstance(mode, Mode):
         if mode is Mode.STICK:
             return 0.0
         k = mu * p.z_c if mode is Mode.SLIP_FORWARD else -mu * p.z_c

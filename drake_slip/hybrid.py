@@ -37,24 +37,18 @@ class WalkerState(NamedTuple):
         return self.x_c_dot - self.x_f_dot
 
 
-class StepKind(enum.IntEnum):
-    """What the `step_command` input asks of the plant (its first entry)."""
+class StepRequest(NamedTuple):
+    """The plant's `step_command` input [now, landing_delta [m]]: a recovery step.
 
-    NONE = 0  # no step
-    HEEL_STRIKE = 1  # touch down when delta rises through trigger_delta (a gait step)
-    NOW = 2  # touch down at this control sample (a recovery step)
-
-
-class StepCommand(NamedTuple):
-    """The plant's `step_command` input: [kind, trigger_delta [m], landing_delta [m]].
-
-    The new foot lands so that delta+ = x_c - x_f+ = landing_delta; the landing is read at the
-    instant of touchdown, so it is computed for the state at touchdown.
+    When `now` > 0.5 at a control sample, the new foot lands there and then so that
+    delta+ = x_c - x_f+ = landing_delta, computed for the state at that sample.
     """
 
-    kind: float
-    trigger_delta: float
+    now: float
     landing_delta: float
+
+
+NO_STEP = StepRequest(0.0, 0.0)
 
 
 class EventKind(enum.IntEnum):
@@ -133,17 +127,20 @@ def slip_end_reset(x: WalkerState, u_r: float, p: WalkerParams, mu: float) -> tu
 
 
 def step_reset(
-    x: WalkerState, mode: Mode, landing_delta: float, step_model: str
+    x: WalkerState, mode: Mode, landing_delta: float, step_model: str, *, recovery: bool
 ) -> tuple[WalkerState, Mode]:
     """A step: the new stance foot lands at x_f+ = x_c - landing_delta (a horizontal jump).
 
-    "paper": the foot velocity, hence delta_dot, is continuous across the step (the paper's
-    assumption, section IV.A.3): a sliding foot lands sliding in the same direction.
-    "at_rest": the new foot lands at rest, so delta_dot jumps to x_c_dot.
+    "paper": a recovery step keeps the foot velocity, hence delta_dot, continuous (the paper's
+    assumption, section IV.A.3), so a sliding foot lands sliding in the same direction.
+    "at_rest": every new foot lands at rest, so delta_dot jumps to x_c_dot.
+    A gait heel strike (recovery=False) lands at rest in both models: in the paper's periodic
+    walking the foot is at rest before and after a heel strike, and a swing foot does not
+    inherit the stance foot's slide.
     The returned mode is STICK for a foot at rest; the caller checks the friction cone.
     """
     if not math.isfinite(landing_delta):
         raise ValueError(f"step landing_delta must be finite, got {landing_delta}")
-    if step_model == "at_rest" or x.x_f_dot == 0.0:
+    if step_model == "at_rest" or not recovery or x.x_f_dot == 0.0:
         return WalkerState(x.x_c, x.x_c_dot, x.x_c - landing_delta, 0.0), Mode.STICK
     return x._replace(x_f=x.x_c - landing_delta), mode

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from drake_slip import analysis
-from drake_slip.hybrid import STEP_MODELS, StepCommand, StepKind, WalkerState
+from drake_slip.hybrid import NO_STEP, STEP_MODELS, StepRequest, WalkerState
 from drake_slip.labels import Mode, Region
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.validation import require_finite, require_nonnegative, require_positive
@@ -57,7 +57,7 @@ class Memory(NamedTuple):
 
 class Decision(NamedTuple):
     u_r: float  # commanded CoP offset [m], |u_r| <= u_max
-    step: StepCommand  # passed to the plant's step_command input
+    step: StepRequest  # the plant's step_command input
     region: Region  # of the state in its current contact mode
     memory: Memory  # for the next tick
 
@@ -71,14 +71,13 @@ def decide(
     mode: Mode,
     t: float,
     memory: Memory,
-    nominal_step: StepCommand | None = None,
 ) -> Decision:
     """The controller's decision at time t [s] for state x in contact mode `mode`.
 
     stable: the tracking law (14)/(15) toward policy.desired_state, used only when it reaches
     the target, clipped to u_max (else u_r = 0); recoverable: bang-bang u_max with hysteresis;
     fall-prone: u_max and, after the reaction delay, a recovery step at the placement of
-    MODEL.md 3.6 plus the margin. Otherwise the gait's `nominal_step` is passed through.
+    MODEL.md 3.6 plus the margin.
     """
     mu = terrain.mu_at(x.x_f)
     delta, delta_dot = x.delta, x.delta_dot
@@ -89,14 +88,14 @@ def decide(
         u_r = _tracking(policy.desired_state, delta, delta_dot, p, mode, mu)
 
     since = memory.fall_prone_since
-    step = nominal_step if nominal_step is not None else StepCommand(StepKind.NONE, 0.0, 0.0)
+    step = NO_STEP
     if region is Region.FALL_PRONE and policy.steps_enabled:
         if math.isnan(since):
             since = t
         # A tiny tolerance: ticks are floating-point multiples of the period.
         if t >= since + policy.reaction_delay - 1e-9:
             landing = recovery_landing(policy, p, terrain, step_model, x, mode, u_r)
-            step = StepCommand(StepKind.NOW, 0.0, landing)
+            step = StepRequest(1.0, landing)
     else:
         since = math.nan
     return Decision(u_r, step, region, Memory(active, since))
@@ -118,7 +117,8 @@ def recovery_landing(
     """delta+ [m] of the shortest recovery step that makes the state stable where it lands.
 
     With the paper's step model a sliding foot lands sliding (delta_dot continuous) and the
-    slip-mode formula x_st = -(delta + delta_dot/omega_s + k) applies; a foot landing at rest
+    slip-mode formula x_st = -(delta + delta_dot/omega_s + k) applies (and the step must also
+    be stable once the slide stops); a foot landing at rest
     has delta_dot+ = x_c_dot and sticks or slips by the friction cone at the landing point, so
     the shortest step stable in the mode it lands in is taken. The friction coefficient is the
     one where the foot lands. The step is clipped to policy.max_step_length.
@@ -138,10 +138,13 @@ def recovery_landing(
 
 
 def _stable_landing(p, step_model, x: WalkerState, mode, u_r, mu, margin) -> float:
+    v = x.x_c_dot  # delta_dot once the new foot is at rest
     if step_model == "paper" and x.x_f_dot != 0.0:
-        # Lands sliding in the same mode, delta_dot unchanged: delta+ on B^rs plus the margin.
-        return x.delta + analysis.recovery_step(x.delta, x.delta_dot, p, mode, mu, margin)
-    v = x.x_c_dot  # delta_dot after landing at rest
+        # Lands sliding in the same mode with delta_dot unchanged: delta+ on that mode's B^rs
+        # plus the margin. The slide ends (at once on a grippy patch), so the foot must also be
+        # stable sticking with delta_dot = x_c_dot: the longer of the two steps.
+        sliding = x.delta + analysis.recovery_step(x.delta, x.delta_dot, p, mode, mu, margin)
+        return max(sliding, -v / p.omega_n + margin)
     limit = p.r1 * mu * p.z_c
     shift = p.r1 * u_r
     # Candidates from the shortest step up: the new foot slips forward (CoM far behind it),

@@ -58,8 +58,8 @@ class GaitSpec:
 
 
 def regulating_landing(delta_dot: float, p: WalkerParams, spec: GaitSpec) -> float:
-    """delta+ [m] of the next foot at a heel strike: -d_new with
-    d_new = sqrt(delta_dot^2 - E_nominal)/omega_n, so the next stance has the nominal orbital
+    """delta+ [m] of the next foot at a heel strike, for the delta_dot [m/s] it lands with:
+    -d_new with d_new = sqrt(delta_dot^2 - E_nominal)/omega_n, so the next stance has the nominal orbital
     energy; clipped so that the step (d + d_new, from the trigger at delta = +d) is at most
     max_step_length, and d_new >= 0, when the walker is too fast or too slow for that.
     """

@@ -5,7 +5,12 @@ from __future__ import annotations
 import math
 
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, UnrestrictedUpdateEvent, WitnessFunctionDirection
+from pydrake.systems.framework import (
+    DiscreteStateIndex,
+    LeafSystem,
+    UnrestrictedUpdateEvent,
+    WitnessFunctionDirection,
+)
 
 from drake_slip import analysis
 from drake_slip.hybrid import (
@@ -13,8 +18,7 @@ from drake_slip.hybrid import (
     EventKind,
     EventLog,
     EventRecord,
-    StepCommand,
-    StepKind,
+    StepRequest,
     WalkerState,
     flow,
     saturate,
@@ -36,6 +40,8 @@ class TwoMassLipmPlant(LeafSystem):
         input_ports:
         - ankle_cop_offset
         - step_command
+        - step_trigger
+        - step_landing
         output_ports:
         - state
         - contact_mode
@@ -50,9 +56,11 @@ class TwoMassLipmPlant(LeafSystem):
 
     Inputs: ``ankle_cop_offset`` u_r = x_f - u [m], the CoP behind the foot point, saturated at
     +-u_max (the applied value is on ``applied_cop_offset``); ``step_command``
-    [kind, trigger_delta, landing_delta] (see hybrid.StepCommand): a heel strike when delta
-    rises through trigger_delta, or a step at the next control sample, landing so that
-    delta+ = landing_delta. Either input may be left unconnected (u_r = 0; no steps).
+    [now, landing_delta] (hybrid.StepRequest): a recovery step at this control sample, landing
+    so that delta+ = landing_delta; ``step_trigger`` [m] and ``step_landing`` [m]: a gait heel
+    strike when delta rises through step_trigger, landing so that delta+ = step_landing (read at
+    touchdown, so computed for the state then). Any input may be left unconnected (u_r = 0; no
+    recovery steps; no heel strikes).
 
     Sampling: with a ``control_period`` [s] the plant holds the ankle input between samples
     (zero-order hold) and, at each sample, performs a requested step and re-checks the friction
@@ -64,7 +72,7 @@ class TwoMassLipmPlant(LeafSystem):
     Witness functions (created once, chosen by the stored mode):
     - slip_onset (sticking): r1 mu(x_f) z_c - |delta + r1 u_r|; triggers when it reaches 0.
     - slip_end_forward / slip_end_backward (slipping): +-x_f_dot; triggers when the foot stops.
-    - touchdown (a heel strike is armed): delta - trigger_delta; triggers when it reaches 0.
+    - touchdown (step_trigger connected): delta - step_trigger; triggers when it reaches 0.
     """
 
     def __init__(
@@ -88,22 +96,27 @@ class TwoMassLipmPlant(LeafSystem):
         self.control_period = None if control_period is None else require_positive("control_period", control_period)
 
         self._x = self.DeclareContinuousState(4)
-        self._mode = self.DeclareDiscreteState(1)
-        self._held_u = self.DeclareDiscreteState(1)
+        # Plain ints: pybind converts a DiscreteStateIndex on every call, in the hot path.
+        self._mode = int(self.DeclareDiscreteState(1))
+        self._held_u = int(self.DeclareDiscreteState(1))
         self._log = self.DeclareAbstractState(AbstractValue.Make(EventLog()))
 
         self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
-        self._step_in = self.DeclareVectorInputPort("step_command", 3)
+        self._step_in = self.DeclareVectorInputPort("step_command", 2)
+        self._trigger_in = self.DeclareVectorInputPort("step_trigger", 1)
+        self._landing_in = self.DeclareVectorInputPort("step_landing", 1)
 
         self.DeclareStateOutputPort("state", self._x)
-        self.DeclareStateOutputPort("contact_mode", self._mode)
+        self.DeclareStateOutputPort("contact_mode", DiscreteStateIndex(self._mode))
         self.DeclareVectorOutputPort(
             "delta", 2, self._calc_delta, prerequisites_of_calc={self.xc_ticket()}
         )
-        u_ticket = self.discrete_state_ticket(self._held_u) if self.control_period else self.all_input_ports_ticket()
-        self.DeclareVectorOutputPort(
-            "applied_cop_offset", 1, self._calc_applied_u, prerequisites_of_calc={u_ticket}
-        )
+        if self.control_period:  # the held value itself: no Python call when it is logged
+            self.DeclareStateOutputPort("applied_cop_offset", DiscreteStateIndex(self._held_u))
+        else:
+            self.DeclareVectorOutputPort(
+                "applied_cop_offset", 1, self._calc_applied_u, prerequisites_of_calc={self.all_input_ports_ticket()}
+            )
         self.DeclareVectorOutputPort(
             "friction_coefficient", 1, self._calc_mu, prerequisites_of_calc={self.xc_ticket()}
         )
@@ -136,10 +149,10 @@ class TwoMassLipmPlant(LeafSystem):
     # -- Context access ---------------------------------------------------------------------
 
     def _state(self, context) -> WalkerState:
-        return WalkerState(*context.get_continuous_state_vector().CopyToVector().tolist())
+        return WalkerState._make(context.get_continuous_state_vector().CopyToVector().tolist())
 
     def _mode_of(self, context) -> Mode:
-        return Mode(int(context.get_discrete_state(self._mode).GetAtIndex(0)))
+        return _MODES[int(context.get_discrete_state(self._mode).GetAtIndex(0))]
 
     def _commanded_u(self, context) -> float:
         if not self._u_in.HasValue(context):
@@ -151,10 +164,11 @@ class TwoMassLipmPlant(LeafSystem):
             return context.get_discrete_state(self._held_u).GetAtIndex(0)
         return self._commanded_u(context)
 
-    def _step_command(self, context) -> StepCommand | None:
+    def _step_request(self, context) -> StepRequest | None:
         if not self._step_in.HasValue(context):
             return None
-        return StepCommand(*self._step_in.Eval(context).tolist())
+        return StepRequest(*self._step_in.Eval(context).tolist())
+
 
     def set_state(self, context, *, x_c: float, x_c_dot: float, x_f: float, x_f_dot: float = 0.0,
                   mode: Mode | str | None = None, u_r: float = 0.0) -> None:
@@ -207,27 +221,30 @@ class TwoMassLipmPlant(LeafSystem):
         output.SetAtIndex(0, self.terrain.mu_at(self._state(context).x_f))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        x = self._state(context)
-        mu = self.terrain.mu_at(x.x_f)
-        rates = flow(x, self._applied_u(context), self.params, self._mode_of(context), mu)
-        derivatives.get_mutable_vector().SetFromVector(rates)
+        # The hot path: a few direct Context reads, then the pure flow.
+        x = WalkerState._make(context.get_continuous_state_vector().CopyToVector().tolist())
+        mode = _MODES[int(context.get_discrete_state(self._mode).GetAtIndex(0))]
+        if self.control_period:
+            u = context.get_discrete_state(self._held_u).GetAtIndex(0)
+        else:
+            u = self._commanded_u(context)
+        derivatives.SetFromVector(flow(x, u, self.params, mode, self.terrain.mu_at(x.x_f)))
 
     def DoGetWitnessFunctions(self, context):
         witnesses = self._mode_witnesses[self._mode_of(context)]
-        command = self._step_command(context)
-        if command is not None and int(command.kind) == StepKind.HEEL_STRIKE:
+        if self._trigger_in.HasValue(context):
             return witnesses + [self._w_touchdown]
         return witnesses
 
     # -- Guards ---------------------------------------------------------------------------------
 
     def _onset_guard(self, context) -> float:
-        x = self._state(context)
-        return analysis.friction_cone_margin(x.delta, self._applied_u(context), self.params, self.terrain.mu_at(x.x_f))
+        x_c, _, x_f, _ = context.get_continuous_state_vector().CopyToVector().tolist()
+        return analysis.friction_cone_margin(x_c - x_f, self._applied_u(context), self.params, self.terrain.mu_at(x_f))
 
     def _touchdown_guard(self, context) -> float:
-        command = self._step_command(context)
-        return self._state(context).delta - command.trigger_delta
+        x_c, _, x_f, _ = context.get_continuous_state_vector().CopyToVector().tolist()
+        return x_c - x_f - self._trigger_in.Eval(context).item()
 
     # -- Events ---------------------------------------------------------------------------------
 
@@ -251,7 +268,8 @@ class TwoMassLipmPlant(LeafSystem):
         return new_mode
 
     def _step(self, t, x: WalkerState, mode: Mode, landing_delta: float, kind: EventKind, u: float, records):
-        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model)
+        recovery = kind is EventKind.RECOVERY_STEP
+        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model, recovery=recovery)
         records.append(self._record(t, kind, x, mode, x_new, mode_new))
         return x_new, self._check_cone(t, x_new, mode_new, u, records)
 
@@ -270,10 +288,9 @@ class TwoMassLipmPlant(LeafSystem):
         self._commit(context, state, x_new, mode_new, [record])
 
     def _on_touchdown(self, context, event, state):
-        command = self._step_command(context)
         records = []
         x, mode = self._step(
-            context.get_time(), self._state(context), self._mode_of(context), command.landing_delta,
+            context.get_time(), self._state(context), self._mode_of(context), float(self._landing_in.Eval(context)[0]),
             EventKind.HEEL_STRIKE, self._applied_u(context), records,
         )
         self._commit(context, state, x, mode, records)
@@ -285,9 +302,9 @@ class TwoMassLipmPlant(LeafSystem):
             state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
         x, mode = self._state(context), self._mode_of(context)
         records = []
-        command = self._step_command(context)
-        if command is not None and int(command.kind) == StepKind.NOW:
-            x, mode = self._step(t, x, mode, command.landing_delta, EventKind.RECOVERY_STEP, u, records)
+        request = self._step_request(context)
+        if request is not None and request.now > 0.5:
+            x, mode = self._step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u, records)
         elif mode is not Mode.STICK and _sliding_backwards_into_rest(x, mode):
             # The slip-end witness needs a positive foot speed first; a slide that stopped right
             # at its onset never gave it one.
@@ -297,6 +314,9 @@ class TwoMassLipmPlant(LeafSystem):
         mode = self._check_cone(t, x, mode, u, records)
         if records:
             self._commit(context, state, x, mode, records)
+
+
+_MODES = tuple(Mode)
 
 
 def _sliding_backwards_into_rest(x: WalkerState, mode: Mode) -> bool:

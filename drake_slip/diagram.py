@@ -1,0 +1,139 @@
+"""The one place where the walker's systems, loggers and fall monitor are wired."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from drake_slip.params import Terrain, WalkerParams
+from drake_slip.policy import RecoveryPolicy
+from drake_slip.systems import PeriodicGait, RecoveryController, RegionClassifier, TwoMassLipmPlant
+from drake_slip.validation import require_finite, require_positive
+from drake_slip.walking import GaitSpec
+
+INTEGRATOR = "runge_kutta3"  # cheapest accurate scheme for these smooth per-mode linear flows
+DEFAULT_ACCURACY = 1e-7  # integrator and context accuracy: event times to ~3e-8 s (DRAKE_NOTES 1)
+DEFAULT_MAX_STEP = 0.01  # [s]
+
+
+class WalkerHandles(NamedTuple):
+    """The systems of a built diagram, by role; None where a configuration has no such system."""
+
+    plant: TwoMassLipmPlant
+    classifier: RegionClassifier
+    controller: RecoveryController | None
+    gait: PeriodicGait | None
+    loggers: dict  # output port name -> VectorLogSink (see build_diagram)
+    visualizer: object | None = None
+
+
+def build_diagram(
+    *,
+    params: WalkerParams | None = None,
+    terrain: Terrain | None = None,
+    step_model: str = "paper",
+    control_period: float | None = 1e-3,
+    policy: RecoveryPolicy | None = None,
+    gait: GaitSpec | None = None,
+    constant_ankle: float | None = None,
+    log_classifier: bool = False,
+    meshcat=None,
+    visualizer_options: dict | None = None,
+):
+    """Build the walker Diagram; returns (diagram, WalkerHandles).
+
+    Closed loop (the default): the RecoveryController with `policy` drives the ankle and the
+    recovery steps; with a `gait` the PeriodicGait adds the heel strikes of walking (without
+    one the walker stands on one foot).
+    Open loop: `constant_ankle` [m] is a constant CoP offset and there is no controller (and
+    no steps). The RegionClassifier is always there; the plant's state, contact mode and applied
+    ankle input are logged at every step, the classifier's region too with `log_classifier`
+    (it costs a Python call per step; `result.build_result` derives the same labels from the
+    state log with `analysis.classify`). A `meshcat` instance adds the WalkerVisualizer.
+    """
+    params = params if params is not None else WalkerParams()
+    terrain = terrain if terrain is not None else Terrain()
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem(
+        "plant", TwoMassLipmPlant(params=params, terrain=terrain, step_model=step_model, control_period=control_period)
+    )
+    classifier = builder.AddNamedSystem("classifier", RegionClassifier(params=params, terrain=terrain))
+    builder.Connect(plant.GetOutputPort("state"), classifier.GetInputPort("state"))
+    builder.Connect(plant.GetOutputPort("contact_mode"), classifier.GetInputPort("contact_mode"))
+
+    controller = gait_system = None
+    if constant_ankle is not None:
+        if policy is not None or gait is not None:
+            raise ValueError("constant_ankle (open loop) excludes policy and gait (closed loop)")
+        u_r = require_finite("constant_ankle", constant_ankle)
+        source = builder.AddNamedSystem("ankle", ConstantVectorSource([u_r]))
+        builder.Connect(source.get_output_port(), plant.GetInputPort("ankle_cop_offset"))
+    else:
+        controller = builder.AddNamedSystem(
+            "controller",
+            RecoveryController(
+                params=params, terrain=terrain, policy=policy, step_model=step_model, control_period=control_period
+            ),
+        )
+        builder.Connect(plant.GetOutputPort("state"), controller.GetInputPort("state"))
+        builder.Connect(plant.GetOutputPort("contact_mode"), controller.GetInputPort("contact_mode"))
+        builder.Connect(controller.GetOutputPort("ankle_cop_offset"), plant.GetInputPort("ankle_cop_offset"))
+        builder.Connect(controller.GetOutputPort("step_command"), plant.GetInputPort("step_command"))
+        if gait is not None:
+            gait_system = builder.AddNamedSystem("gait", PeriodicGait(params=params, spec=gait))
+            builder.Connect(plant.GetOutputPort("state"), gait_system.GetInputPort("state"))
+            builder.Connect(gait_system.GetOutputPort("step_trigger"), plant.GetInputPort("step_trigger"))
+            builder.Connect(gait_system.GetOutputPort("step_landing"), plant.GetInputPort("step_landing"))
+
+    logged = [plant.GetOutputPort(name) for name in ("state", "contact_mode", "applied_cop_offset")]
+    if log_classifier:
+        logged += [classifier.GetOutputPort("region"), classifier.GetOutputPort("margins")]
+    loggers = {port.get_name(): LogVectorOutput(port, builder) for port in logged}
+    for name, logger in loggers.items():
+        logger.set_name(f"log_{name}")
+
+    visualizer = None
+    if meshcat is not None:
+        from drake_slip.systems.visualizer import WalkerVisualizer
+
+        visualizer = WalkerVisualizer.AddToBuilder(builder, plant, classifier, meshcat, **(visualizer_options or {}))
+    diagram = builder.Build()
+    diagram.set_name("drake_slip_walker")
+    return diagram, WalkerHandles(plant, classifier, controller, gait_system, loggers, visualizer)
+
+
+def make_simulator(
+    diagram,
+    handles: WalkerHandles,
+    *,
+    accuracy: float = DEFAULT_ACCURACY,
+    max_step: float = DEFAULT_MAX_STEP,
+    max_reach: float = 0.6,
+) -> Simulator:
+    """A Simulator with RK3 at `accuracy` (set on both the integrator and the Context: witness
+    localization needs the latter; DRAKE_NOTES 0.1) and a fall monitor: the run terminates when
+    |delta| exceeds `max_reach` [m], the leg's reach."""
+    accuracy = require_positive("accuracy", accuracy)
+    max_step = require_positive("max_step", max_step)
+    max_reach = require_positive("max_reach", max_reach)
+    simulator = Simulator(diagram)
+    integrator = ResetIntegratorFromFlags(simulator, INTEGRATOR, max_step)
+    integrator.set_target_accuracy(accuracy)
+    simulator.get_mutable_context().SetAccuracy(accuracy)
+    plant = handles.plant
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())  # the monitor's root is this context
+
+    def monitor(root_context):
+        x = plant.get_state(plant_context)
+        if abs(x.delta) > max_reach or not math.isfinite(x.delta):
+            return EventStatus.ReachedTermination(
+                plant, f"fell: |delta| = {abs(x.delta):.3f} m exceeds the leg reach {max_reach} m"
+            )
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    return simulator

@@ -1,0 +1,113 @@
+"""SimulationResult: events with their exact states, logs, summary and outcome of one run."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_slip import analysis
+from drake_slip.hybrid import EventKind, EventRecord, WalkerState
+from drake_slip.labels import Mode
+from drake_slip.outputs import atomic_write_text
+
+STEP_EVENTS = (EventKind.HEEL_STRIKE, EventKind.RECOVERY_STEP)
+
+
+@dataclass
+class SimulationResult:
+    """What one run produced. `to_dict()` is the JSON schema of DESIGN.md."""
+
+    scenario: str
+    outcome: str  # "recovered" | "fell" | "walking"
+    config: object  # the ScenarioConfig that was run
+    events: list[dict]
+    logs: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False)  # name -> (times [s], data)
+    summary: dict
+    termination: str  # why the run stopped
+
+    def to_dict(self) -> dict:
+        c = self.config
+        return {
+            "scenario": self.scenario,
+            "outcome": self.outcome,
+            "params": c.params.to_dict(),
+            "terrain": c.terrain.to_dict(),
+            "step_model": c.step_model,
+            "control_period": c.control_period,
+            "events": self.events,
+            "summary": self.summary,
+            "termination": self.termination,
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+
+    def write_json(self, path) -> None:
+        """Write `to_json()` to `path` atomically."""
+        atomic_write_text(path, self.to_json())
+
+    def events_of(self, kind: str) -> list[dict]:
+        """The events of one kind ('heel_strike', 'slip_onset', ...), in time order."""
+        return [e for e in self.events if e["kind"] == kind]
+
+
+def _state_dict(x: WalkerState, mode: Mode) -> dict:
+    return {
+        "x_c": x.x_c, "x_c_dot": x.x_c_dot, "x_f": x.x_f, "x_f_dot": x.x_f_dot,
+        "delta": x.delta, "delta_dot": x.delta_dot, "mode": mode.label,
+    }
+
+
+def event_dict(record: EventRecord, params, terrain) -> dict:
+    """One event as JSON: the state and region just before it and the state just after it."""
+    before = _state_dict(record.before, record.mode_before)
+    mu_before = terrain.mu_at(record.before.x_f)
+    region = analysis.classify(record.before.delta, record.before.delta_dot, params, record.mode_before, mu_before)
+    return {"t": record.t, "kind": record.kind.label, **before, "region": region.label,
+            "after": _state_dict(record.after, record.mode_after)}
+
+
+def region_history(states: np.ndarray, modes: np.ndarray, config) -> np.ndarray:
+    """Region (1 x N) of logged states (4 x N) in their logged modes (1 x N), as RegionClassifier says."""
+    x_c, x_c_dot, x_f, x_f_dot = states
+    mu = config.terrain.mu_at(x_f)
+    regions = analysis.classify(x_c - x_f, x_c_dot - x_f_dot, config.params, modes[0].astype(np.int64), mu)
+    return np.asarray(regions, dtype=float).reshape(1, -1)
+
+
+def build_result(config, handles, root_context, *, fell: bool, message: str) -> SimulationResult:
+    plant = handles.plant
+    plant_context = plant.GetMyContextFromRoot(root_context)
+    records = list(plant.get_events(plant_context))
+    t_end = root_context.get_time()
+    if fell:
+        x, mode = plant.get_state(plant_context), plant.get_mode(plant_context)
+        records.append(EventRecord(t_end, EventKind.FALL, x, mode, x, mode, config.terrain.mu_at(x.x_f)))
+    events = [event_dict(r, config.params, config.terrain) for r in records]
+    logs = {}
+    for name, logger in handles.loggers.items():
+        log = logger.FindLog(root_context)
+        logs[name] = (log.sample_times().copy(), log.data().copy())
+    if "region" not in logs:
+        logs["region"] = (logs["state"][0], region_history(logs["state"][1], logs["contact_mode"][1], config))
+    kinds = [r.kind for r in records]
+    slips = kinds.count(EventKind.SLIP_ONSET)
+    outcome = "fell" if fell else ("recovered" if slips else "walking")
+    x0 = config.start()
+    x_end = plant.get_state(plant_context)
+    summary = {
+        "distance_walked": x_end.x_c - x0[0],
+        "steps": sum(kinds.count(k) for k in STEP_EVENTS),
+        "heel_strikes": kinds.count(EventKind.HEEL_STRIKE),
+        "slips": slips,
+        "recovery_steps": kinds.count(EventKind.RECOVERY_STEP),
+        "duration": t_end,
+    }
+    termination = message or f"reached the final time {t_end:g} s"
+    for key, value in summary.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"summary.{key} is not finite ({value}): the simulation diverged")
+    return SimulationResult(config.name, outcome, config, events, logs, summary, termination)

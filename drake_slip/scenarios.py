@@ -1,0 +1,157 @@
+"""Named scenarios (walking, slip onset, recovery) and `run_scenario`.
+
+Every scenario is a `ScenarioConfig`; `run_scenario(name, **overrides)` replaces any of its
+fields, builds the diagram with `diagram.build_diagram`, simulates and returns a
+`SimulationResult` whose `to_dict()` is the JSON of DESIGN.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from drake_slip.params import Terrain, WalkerParams
+from drake_slip.policy import RecoveryPolicy
+from drake_slip.result import SimulationResult, build_result
+from drake_slip.validation import require_finite, require_positive
+from drake_slip.walking import GaitSpec
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScenarioConfig:
+    """Everything a run needs; units in brackets."""
+
+    name: str
+    description: str
+    params: WalkerParams = field(default_factory=WalkerParams)
+    terrain: Terrain = field(default_factory=Terrain)
+    gait: GaitSpec | None = field(default_factory=GaitSpec)  # None: standing, no heel strikes
+    policy: RecoveryPolicy = field(default_factory=RecoveryPolicy)
+    step_model: str = "paper"  # "paper" or "at_rest"
+    control_period: float | None = 1e-3  # [s]; None: continuous control
+    duration: float = 6.0  # [s]
+    initial_state: tuple[float, float, float, float] | None = None  # (x_c, x_c_dot, x_f, x_f_dot);
+    #   None: just after a nominal heel strike with the CoM at x = 0
+    max_reach: float = 0.6  # |delta| beyond this is a fall [m]
+    accuracy: float = 1e-7  # integrator and context accuracy
+
+    def __post_init__(self):
+        object.__setattr__(self, "duration", require_positive("duration", self.duration))
+        object.__setattr__(self, "max_reach", require_positive("max_reach", self.max_reach))
+        if self.initial_state is not None:
+            if len(self.initial_state) != 4:
+                raise ValueError("initial_state must be (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s]")
+            names = ("x_c", "x_c_dot", "x_f", "x_f_dot")
+            values = zip(names, self.initial_state, strict=True)
+            state = tuple(require_finite(f"initial_state.{n}", v) for n, v in values)
+            object.__setattr__(self, "initial_state", state)
+        elif self.gait is None:
+            raise ValueError("a scenario without a gait needs an initial_state")
+
+    def start(self) -> tuple[float, float, float, float]:
+        """The initial (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s]."""
+        if self.initial_state is not None:
+            return self.initial_state
+        delta, delta_dot = self.gait.heel_strike_state(self.params)
+        return 0.0, delta_dot, -delta, 0.0
+
+
+# The nominal gait (0.6 m steps at 1 m/s) has footholds at x = 0.3 + 0.6 n and lands with
+# (delta, delta_dot) = (-0.30, 1.28). On a patch of friction mu the heel strike slips when
+# 0.30 > r1 mu z_c (mu < 0.279), and in forward slip that state is fall-prone for mu <= 0.137,
+# recoverable for 0.137 < mu <= 0.191 and stable above (analysis.classify).
+_PATCH = (1.3, 1.8)  # the third foothold, x = 1.5, lands on it; the fourth is past it [m]
+
+
+def _slippery(mu: float) -> Terrain:
+    return Terrain(mu=0.8, patches=((_PATCH[0], _PATCH[1], mu),))
+
+
+SCENARIOS: dict[str, ScenarioConfig] = {
+    c.name: c
+    for c in (
+        ScenarioConfig(
+            name="paper-example",
+            description="walk, heel strike on a mu = 0.10 patch, slip into R_sl^f, u_max, recovery step "
+            "into R_sl^s, keep walking (the paper's Fig. 6)",
+            terrain=_slippery(0.10),
+        ),
+        ScenarioConfig(
+            name="no-recovery-step",
+            description="the paper-example slip with recovery steps disabled: u_max alone cannot save it, it falls",
+            terrain=_slippery(0.10),
+            policy=RecoveryPolicy(steps_enabled=False),
+            duration=3.0,
+        ),
+        ScenarioConfig(
+            name="ankle-only",
+            description="heel strike on a mu = 0.16 patch lands in R_sl^r: bang-bang ankle torque recovers, no step",
+            terrain=_slippery(0.16),
+        ),
+        ScenarioConfig(
+            name="stable-slip",
+            description="heel strike on a mu = 0.23 patch lands in R_sl^s: the foot slides, no action is needed",
+            terrain=_slippery(0.23),
+        ),
+        ScenarioConfig(
+            name="walking",
+            description="periodic LIPM walking on mu = 0.8 ground: 0.6 m steps at 1 m/s, no slip",
+            terrain=Terrain(mu=0.8),
+            duration=12.5,
+        ),
+    )
+}
+
+
+def scenario(name: str, **overrides) -> ScenarioConfig:
+    """The named scenario's configuration with `overrides` applied (ValueError for unknown names)."""
+    if name not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {', '.join(SCENARIOS)}, got {name!r}")
+    fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise ValueError(f"unknown scenario field(s) {', '.join(unknown)}; fields are {', '.join(sorted(fields))}")
+    return dataclasses.replace(SCENARIOS[name], **overrides)
+
+
+def run_scenario(name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0,
+                 **overrides) -> SimulationResult:
+    """Simulate a scenario with the Drake diagram and return its result."""
+    from drake_slip.diagram import build_diagram, make_simulator
+
+    config = name_or_config if isinstance(name_or_config, ScenarioConfig) else scenario(name_or_config, **overrides)
+    if isinstance(name_or_config, ScenarioConfig) and overrides:
+        config = dataclasses.replace(config, **overrides)
+    diagram, handles = build_diagram(
+        params=config.params,
+        terrain=config.terrain,
+        step_model=config.step_model,
+        control_period=config.control_period,
+        policy=config.policy,
+        gait=config.gait,
+        meshcat=meshcat,
+    )
+    simulator = make_simulator(diagram, handles, accuracy=config.accuracy, max_reach=config.max_reach)
+    context = simulator.get_mutable_context()
+    plant_context = handles.plant.GetMyContextFromRoot(context)
+    x_c, x_c_dot, x_f, x_f_dot = config.start()
+    handles.plant.set_state(plant_context, x_c=x_c, x_c_dot=x_c_dot, x_f=x_f, x_f_dot=x_f_dot)
+    if realtime_rate > 0:
+        simulator.set_target_realtime_rate(realtime_rate)
+    if handles.visualizer is not None:
+        handles.visualizer.start_recording()
+    simulator.Initialize()
+    status = simulator.AdvanceTo(config.duration)
+    # The pending control sample at the final time belongs to the next interval; not run.
+    if handles.visualizer is not None:
+        handles.visualizer.finish_recording(context)
+    fell = status.reason() == status.ReturnReason.kReachedTerminationCondition
+    return build_result(config, handles, context, fell=fell, message=status.message() if fell else "")
+
+
+def describe() -> list[tuple[str, str]]:
+    """(name, description) of every scenario."""
+    return [(c.name, c.description) for c in SCENARIOS.values()]
+
+
+__all__ = ["SCENARIOS", "ScenarioConfig", "SimulationResult", "describe", "run_scenario", "scenario"]

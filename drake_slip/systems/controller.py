@@ -1,0 +1,88 @@
+"""RecoveryController: the paper's section IV.A slip-recovery control as a Drake LeafSystem."""
+
+from __future__ import annotations
+
+import math
+
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from drake_slip.hybrid import STEP_MODELS, WalkerState
+from drake_slip.labels import Mode
+from drake_slip.params import Terrain, WalkerParams
+from drake_slip.policy import Memory, RecoveryPolicy, decide
+from drake_slip.validation import require_positive
+
+
+class RecoveryController(LeafSystem):
+    """Stable: manifold tracking (14)/(15); recoverable: bang-bang u_max; fall-prone: a step.
+
+    .. pydrake_system::
+
+        name: RecoveryController
+        input_ports:
+        - state
+        - contact_mode
+        output_ports:
+        - ankle_cop_offset
+        - step_command
+        - region
+
+    The decision is `policy.decide` on the current input; its memory (bang-bang on/off, when
+    the state became fall-prone) is discrete state, updated at each control sample (or at each
+    integration step when ``control_period`` is None) from the same pre-update Context that the
+    plant samples the outputs from, so the plant and the memory see one decision. The outputs
+    are direct feedthrough; the plant holds them between samples (zero-order hold), which is why
+    there is no algebraic loop. ``step_command`` is a hybrid.StepRequest.
+    """
+
+    def __init__(
+        self,
+        *,
+        params: WalkerParams,
+        terrain: Terrain,
+        policy: RecoveryPolicy | None = None,
+        step_model: str = "paper",
+        control_period: float | None = 1e-3,
+    ):
+        super().__init__()
+        if step_model not in STEP_MODELS:
+            raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {step_model!r}")
+        self.params, self.terrain, self.step_model = params, terrain, step_model
+        self.policy = policy if policy is not None else RecoveryPolicy()
+        self.control_period = None if control_period is None else require_positive("control_period", control_period)
+
+        self._memory = self.DeclareDiscreteState([0.0, math.nan])  # Memory(ankle_active, fall_prone_since)
+        self._state_in = self.DeclareVectorInputPort("state", 4)
+        self._mode_in = self.DeclareVectorInputPort("contact_mode", 1)
+        # One decision per Context, shared by the three outputs and the memory update.
+        self._decision = self.DeclareCacheEntry(
+            "decision",
+            ValueProducer(allocate=AbstractValue.Make(None).Clone, calc=self._calc_decision),
+            {self.all_input_ports_ticket(), self.discrete_state_ticket(self._memory), self.time_ticket()},
+        )
+        self.DeclareVectorOutputPort("ankle_cop_offset", 1, lambda c, out: out.SetAtIndex(0, self.decision(c).u_r))
+        self.DeclareVectorOutputPort("step_command", 2, lambda c, out: out.SetFromVector(self.decision(c).step))
+        self.DeclareVectorOutputPort("region", 1, lambda c, out: out.SetAtIndex(0, self.decision(c).region))
+        if self.control_period:
+            self.DeclarePeriodicUnrestrictedUpdateEvent(self.control_period, 0.0, self._remember)
+        else:
+            self.DeclarePerStepUnrestrictedUpdateEvent(self._remember)
+
+    def decision(self, context):
+        """The `policy.Decision` for the inputs and memory in `context`."""
+        return self._decision.Eval(context)
+
+    def _calc_decision(self, context, value):
+        x = WalkerState(*self._state_in.Eval(context).tolist())
+        mode = Mode(int(self._mode_in.Eval(context)[0]))
+        active, since = context.get_discrete_state(self._memory).get_value().tolist()
+        value.set_value(decide(
+            self.policy, self.params, self.terrain, self.step_model, x, mode, context.get_time(),
+            Memory(active > 0.5, since),
+        ))
+
+    def _remember(self, context, state):
+        memory = self.decision(context).memory
+        vector = [float(memory.ankle_active), memory.fall_prone_since]
+        state.get_mutable_discrete_state(self._memory).SetFromVector(vector)
