@@ -82,6 +82,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_params(c)
     c.set_defaults(run=_classify)
 
+    sc = sub.add_parser("scenarios", help="list the named scenarios")
+    sc.set_defaults(run=_scenarios)
+
+    sim = sub.add_parser("simulate", help="simulate a scenario with the Drake diagram (headless by default)")
+    sim.add_argument("--scenario", default="paper-example", help="scenario name (see `drake-slip scenarios`)")
+    sim.add_argument("--out", default="drake_slip_out", help="output folder (default ./drake_slip_out)")
+    sim.add_argument("--json", dest="json_file", default=None, help="also write the result JSON to this file")
+    sim.add_argument("--duration", type=_finite, default=None, help="simulated time [s] (default: the scenario's)")
+    sim.add_argument("--step-model", choices=("paper", "at_rest"), default=None,
+                     help="paper: a recovery step keeps the foot velocity; at_rest: every new foot lands at rest")
+    sim.add_argument("--reaction-delay", type=_finite, default=None, help="delay before a recovery step [s]")
+    sim.add_argument("--max-step", type=_finite, default=None, help="longest recovery step [m]")
+    sim.add_argument("--no-recovery-steps", action="store_true", help="never take a recovery step")
+    sim.add_argument("--force", action="store_true", help="overwrite existing output files")
+    sim.set_defaults(run=_simulate)
     return parser
 
 
@@ -162,6 +177,52 @@ def _classify(args) -> int:
         f" (max step {args.max_step} m); latest step at t = {report['latest_step_time']:.4f} s",
     ]
     print("\n".join(lines))
+    return 0
+
+
+def _scenarios(args) -> int:
+    from drake_slip.scenarios import describe
+
+    for name, description in describe():
+        print(f"{name:18s} {description}")
+    return 0
+
+
+def _simulate(args) -> int:
+    import dataclasses
+    from pathlib import Path
+
+    from drake_slip.outputs import check_writable
+    from drake_slip.scenarios import run_scenario, scenario
+
+    config = scenario(args.scenario)
+    overrides = {}
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    if args.step_model is not None:
+        overrides["step_model"] = args.step_model
+    policy_changes = {}
+    if args.reaction_delay is not None:
+        policy_changes["reaction_delay"] = args.reaction_delay
+    if args.max_step is not None:
+        policy_changes["max_step_length"] = args.max_step
+    if args.no_recovery_steps:
+        policy_changes["steps_enabled"] = False
+    if policy_changes:
+        overrides["policy"] = dataclasses.replace(config.policy, **policy_changes)
+    config = dataclasses.replace(config, **overrides)
+
+    out = Path(args.out)
+    targets = [out / "result.json"] + ([Path(args.json_file)] if args.json_file else [])
+    check_writable(targets, force=args.force)
+    result = run_scenario(config)
+    for path in targets:
+        result.write_json(path)
+    s = result.summary
+    print(f"{result.scenario}: {result.outcome} after {s['duration']:.3f} s: {s['steps']} steps "
+          f"({s['recovery_steps']} recovery), {s['slips']} slips, {s['distance_walked']:.2f} m walked; "
+          f"{result.termination}")
+    print("wrote " + ", ".join(str(p) for p in targets))
     return 0
 
 
