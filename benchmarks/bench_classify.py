@@ -108,11 +108,27 @@ def _tick_classify_margins_bang_bang(p: WalkerParams) -> Callable[[float, float]
     return tick
 
 
+def _tick_policy_decide(p: WalkerParams) -> Callable[[float, float], object]:
+    """The controller's whole per-tick decision, drake_slip.policy.decide, as RecoveryController calls it."""
+    from drake_slip.hybrid import WalkerState
+    from drake_slip.params import Terrain
+    from drake_slip.policy import Memory, RecoveryPolicy, decide
+
+    policy, terrain, memory = RecoveryPolicy(), Terrain(mu=MU), Memory()
+
+    def tick(d: float, v: float):
+        x = WalkerState(0.0, v + 0.2, -d, 0.2)  # sliding forward at 0.2 m/s
+        return decide(policy, p, terrain, "paper", x, MODE, 1.0, memory)
+
+    return tick
+
+
 # (row name, target [us] or None, factory of a function of one scalar state (delta, delta_dot)).
 # To time another decision (e.g. drake_slip.policy.decide), add one entry here.
 LATENCY_CASES: list[tuple[str, float | None, Callable[[WalkerParams], Callable[[float, float], object]]]] = [
     ("classify, scalar call", None, _scalar_classify),
     ("per-tick decision: classify+margins+bang_bang", TICK_TARGET_US, _tick_classify_margins_bang_bang),
+    ("per-tick decision: policy.decide (controller)", TICK_TARGET_US, _tick_policy_decide),
 ]
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "divergent_margin",
     "margins",
     "classify",
+    "region_from_margin",
     "nine_set",
     "NINE_SET_PAIRS",
     "s8_exists",
@@ -167,13 +168,18 @@ def divergent_margin(delta, delta_dot, p: WalkerParams, mode, mu, u_r=0.0):
     foot, m < 0 falls back behind it, m = 0 creeps to the saddle.
     """
     if _scalars(delta, delta_dot, mu, u_r) and isinstance(mode, Mode) and mu >= 0.0:  # the control loop
-        if mode is Mode.STICK:
-            return delta + delta_dot / p.omega_n + p.r1 * u_r
-        k = mu * p.z_c if mode is Mode.SLIP_FORWARD else -mu * p.z_c
-        return delta + delta_dot / p.omega_s + k + p.r1 * u_r
+        return _margin(delta, delta_dot, p, mode, mu, u_r)
     p = _params(p)
     w, k = _omega_k(p, _mode(mode), _mu(mu))
     return _real("delta", delta) + _real("delta_dot", delta_dot) / w + k + p.r1 * _real("u_r", u_r)
+
+
+def _margin(delta: float, delta_dot: float, p: WalkerParams, mode: Mode, mu: float, u_r: float) -> float:
+    """divergent_margin on checked floats, for the control loop."""
+    if mode is Mode.STICK:
+        return delta + delta_dot / p.omega_n + p.r1 * u_r
+    k = mu * p.z_c if mode is Mode.SLIP_FORWARD else -mu * p.z_c
+    return delta + delta_dot / p.omega_s + k + p.r1 * u_r
 
 
 def margins(delta, delta_dot, p: WalkerParams, mode, mu):
@@ -192,57 +198,53 @@ def margins(delta, delta_dot, p: WalkerParams, mode, mu):
 _BLOCK = 1 << 15  # elements per block of the large-array path: keeps temporaries in L2 cache
 
 
+def region_from_margin(m_rs, p: WalkerParams):
+    """The region for a margin m_rs [m] (see `margins`): the one rule every classification uses.
+
+    stable iff m_rs > 0, fall_prone iff m_rs <= -r1 u_max (i.e. m_rf <= 0), recoverable between.
+    A Region for a scalar, an int8 array otherwise.
+    """
+    a = p.r1 * p.u_max
+    if type(m_rs) is float:
+        if m_rs <= -a:
+            return Region.FALL_PRONE
+        return Region.RECOVERABLE if m_rs <= 0.0 else Region.STABLE
+    region = np.less_equal(m_rs, 0.0).astype(np.int8)
+    region += np.less_equal(m_rs, -a)
+    return Region(int(region)) if region.ndim == 0 else region
+
+
 def classify(delta, delta_dot, p: WalkerParams, mode, mu):
     """Region of each state in the given contact mode: Region values (int8 array, or a Region).
 
     stable iff m_rs > 0, recoverable iff m_rs <= 0 < m_rf, fall_prone iff m_rf <= 0, with the
-    margins of `margins`. For delta <= 0 (sticking and forward slip) this is exactly the paper's
-    Definition 1 (reach C_s = {delta = 0, delta_dot >= 0} in finite time with u_r = 0 / some
-    |u_r| <= u_max / none); a point on a line goes to the less safe side. For delta > 0 it is the
-    forward-progress meaning of MODEL.md 4. The slip modes assume the slip persists.
+    margins of `margins` (`region_from_margin`). For delta <= 0 (sticking and forward slip) this
+    is exactly the paper's Definition 1 (reach C_s = {delta = 0, delta_dot >= 0} in finite time
+    with u_r = 0 / some |u_r| <= u_max / none); a point on a line goes to the less safe side. For
+    delta > 0 it is the forward-progress meaning of MODEL.md 4. The slip modes assume the slip
+    persists.
 
     delta [m], delta_dot [m/s], mu [-] broadcast together; mode is a Mode (or a label) or an int
     array of Mode values.
     """
+    if _scalars(delta, delta_dot, mu) and isinstance(mode, Mode) and mu >= 0.0:
+        return region_from_margin(_margin(delta, delta_dot, p, mode, mu, 0.0), p)
     p = _params(p)
-    a = p.r1 * p.u_max
-    if _is_scalar(delta) and _is_scalar(delta_dot) and _is_scalar(mu) and isinstance(mode, Mode):
-        return _classify_scalar(float(delta), float(delta_dot), p, mode, float(mu), a)
     mode = _mode(mode)
     mu = _mu(mu)
     d = np.asarray(delta, dtype=float)
     v = np.asarray(delta_dot, dtype=float)
     w, k = _omega_k(p, mode, mu)
     if isinstance(mode, Mode) and np.ndim(mu) == 0 and d.shape == v.shape and d.size > _BLOCK:
-        return _classify_blocked(d, v, float(w), float(k), a)
+        return _classify_blocked(d, v, float(w), float(k), p.r1 * p.u_max)
     d = require_finite_array("delta", d)
     v = require_finite_array("delta_dot", v)
-    m = d + v / w  # the margin less the pivot term: compared with thresholds, as below
-    region = np.less_equal(m, -k).astype(np.int8)
-    region += np.less_equal(m, -(k + a))
-    if region.ndim == 0:
-        return Region(int(region))
-    return region
-
-
-def _classify_scalar(d: float, v: float, p: WalkerParams, mode: Mode, mu: float, a: float) -> Region:
-    if not (math.isfinite(d) and math.isfinite(v)):
-        require_finite("delta", d)  # name the offending field, as every other path does
-        require_finite("delta_dot", v)
-    if not (math.isfinite(mu) and mu >= 0.0):
-        raise ValueError(f"mu must be finite and >= 0, got {mu}")
-    if mode is Mode.STICK:
-        m, k = d + v / p.omega_n, 0.0
-    else:
-        m = d + v / p.omega_s
-        k = mu * p.z_c if mode is Mode.SLIP_FORWARD else -mu * p.z_c
-    if m <= -(k + a):
-        return Region.FALL_PRONE
-    return Region.RECOVERABLE if m <= -k else Region.STABLE
+    return region_from_margin(d + v / w + k, p)
 
 
 def _classify_blocked(d: np.ndarray, v: np.ndarray, w: float, k: float, a: float) -> np.ndarray:
-    """The same rule as `classify`, block by block with preallocated buffers (no big temporaries)."""
+    """`classify` block by block with preallocated buffers (no big temporaries), with the same
+    floating-point operations as the scalar path: m_rs = (delta + delta_dot/omega) + k."""
     shape = d.shape
     d, v = d.reshape(-1), v.reshape(-1)
     out = np.empty(d.size, dtype=np.int8)
@@ -255,13 +257,15 @@ def _classify_blocked(d: np.ndarray, v: np.ndarray, w: float, k: float, a: float
         mb, lob, hib = m[:n], lo[:n], hi[:n]
         np.divide(v[start:stop], w, out=mb)
         np.add(mb, d[start:stop], out=mb)
+        if k != 0.0:
+            np.add(mb, k, out=mb)
         # NaN or inf anywhere makes the block's sum non-finite: a cheap check on the hot path,
         # made exact (the sum of huge finite margins may overflow) only when it fires.
         if not math.isfinite(mb.sum()):
             require_finite_array("delta", d[start:stop])
             require_finite_array("delta_dot", v[start:stop])
-        np.less_equal(mb, -k, out=lob)
-        np.less_equal(mb, -(k + a), out=hib)
+        np.less_equal(mb, 0.0, out=lob)
+        np.less_equal(mb, -a, out=hib)
         np.add(lob.view(np.int8), hib.view(np.int8), out=out[start:stop])
     return out.reshape(shape)
 
@@ -522,7 +526,9 @@ def recovery_step(delta, delta_dot, p: WalkerParams, mode, mu, margin=0.0, targe
     so add a positive `margin` [m]. A negative x_st means no backward step is needed.
     """
     m_rs = divergent_margin(delta, delta_dot, p, mode, mu)
-    return _real("margin", margin) - m_rs - _target_offset(p, target)
+    if type(margin) is not float or not math.isfinite(margin):
+        margin = _real("margin", margin)
+    return margin - m_rs - _target_offset(p, target)
 
 
 def step_after_delay(delta, delta_dot, t, p: WalkerParams, mode, mu, u_r=0.0, margin=0.0, target="rs"):

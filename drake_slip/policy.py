@@ -82,7 +82,7 @@ def decide(
     mu = terrain.mu_at(x.x_f)
     delta, delta_dot = x.delta, x.delta_dot
     m_rs = analysis.divergent_margin(delta, delta_dot, p, mode, mu)
-    region = analysis.classify(delta, delta_dot, p, mode, mu)
+    region = analysis.region_from_margin(m_rs, p)  # = analysis.classify(delta, delta_dot, ...)
     u_r, active = analysis.bang_bang_control(m_rs, memory.ankle_active, p, policy.hysteresis)
     if not active and region is Region.STABLE and policy.desired_state is not None:
         u_r = _tracking(policy.desired_state, delta, delta_dot, p, mode, mu)

@@ -12,7 +12,8 @@ CLASSIFY_ROWS = (
     "memory copy of the inputs",
     "classify / copy",
     "classify, scalar call",
-    "per-tick decision",
+    "per-tick decision: classify+margins",
+    "per-tick decision: policy.decide",
 )
 
 
