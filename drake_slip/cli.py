@@ -90,8 +90,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default="drake_slip_out", help="output folder (default ./drake_slip_out)")
     sim.add_argument("--json", dest="json_file", default=None, help="also write the result JSON to this file")
     sim.add_argument("--duration", type=_finite, default=None, help="simulated time [s] (default: the scenario's)")
-    sim.add_argument("--step-model", choices=("paper", "at_rest"), default=None,
-                     help="paper: a recovery step keeps the foot velocity; at_rest: every new foot lands at rest")
+    sim.add_argument(
+        "--step-model",
+        choices=("paper", "at_rest"),
+        default=None,
+        help="paper: a recovery step keeps the foot velocity; at_rest: every new foot lands at rest",
+    )
     sim.add_argument("--reaction-delay", type=_finite, default=None, help="delay before a recovery step [s]")
     sim.add_argument("--max-step", type=_finite, default=None, help="longest recovery step [m]")
     sim.add_argument("--no-recovery-steps", action="store_true", help="never take a recovery step")
@@ -100,8 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def classify_report(delta, delta_dot, p: WalkerParams, mode: Mode, mu: float, *, step_margin=0.0,
-                    delay=0.0, max_step=math.inf) -> dict:
+def classify_report(
+    delta, delta_dot, p: WalkerParams, mode: Mode, mu: float, *, step_margin=0.0, delay=0.0, max_step=math.inf
+) -> dict:
     """Everything `drake-slip classify` reports about one state, as a JSON-ready dict."""
     if step_margin < 0:
         raise ValueError(f"step_margin must be >= 0 [m], got {step_margin}")
@@ -156,8 +161,14 @@ def _classify(args) -> int:
     if args.max_step < 0:
         raise UsageError(f"--max-step must be >= 0 [m], got {args.max_step}")
     report = classify_report(
-        args.delta, args.delta_dot, _params(args), args.mode, args.mu,
-        step_margin=args.step_margin, delay=args.delay, max_step=args.max_step,
+        args.delta,
+        args.delta_dot,
+        _params(args),
+        args.mode,
+        args.mu,
+        step_margin=args.step_margin,
+        delay=args.delay,
+        max_step=args.max_step,
     )
     if args.json:
         print(json.dumps(_json_number(report), indent=2, allow_nan=False))
@@ -219,9 +230,11 @@ def _simulate(args) -> int:
     for path in targets:
         result.write_json(path)
     s = result.summary
-    print(f"{result.scenario}: {result.outcome} after {s['duration']:.3f} s: {s['steps']} steps "
-          f"({s['recovery_steps']} recovery), {s['slips']} slips, {s['distance_walked']:.2f} m walked; "
-          f"{result.termination}")
+    print(
+        f"{result.scenario}: {result.outcome} after {s['duration']:.3f} s: {s['steps']} steps "
+        f"({s['recovery_steps']} recovery), {s['slips']} slips, {s['distance_walked']:.2f} m walked; "
+        f"{result.termination}"
+    )
     print("wrote " + ", ".join(str(p) for p in targets))
     return 0
 

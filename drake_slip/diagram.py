@@ -100,7 +100,7 @@ def build_diagram(
     if meshcat is not None:
         from drake_slip.systems.visualizer import WalkerVisualizer
 
-        visualizer = WalkerVisualizer.AddToBuilder(builder, plant, classifier, meshcat, **(visualizer_options or {}))
+        visualizer = WalkerVisualizer.AddToBuilder(builder, plant, meshcat, **(visualizer_options or {}))
     diagram = builder.Build()
     diagram.set_name("drake_slip_walker")
     return diagram, WalkerHandles(plant, classifier, controller, gait_system, loggers, visualizer)

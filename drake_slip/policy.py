@@ -36,8 +36,10 @@ class RecoveryPolicy:
             object.__setattr__(
                 self,
                 "desired_state",
-                (require_finite("desired_state[0]", self.desired_state[0]),
-                 require_finite("desired_state[1]", self.desired_state[1])),
+                (
+                    require_finite("desired_state[0]", self.desired_state[0]),
+                    require_finite("desired_state[1]", self.desired_state[1]),
+                ),
             )
         object.__setattr__(self, "hysteresis", require_nonnegative("hysteresis", self.hysteresis))
         object.__setattr__(self, "step_margin", require_nonnegative("step_margin", self.step_margin))
@@ -111,7 +113,12 @@ def _tracking(desired, delta, delta_dot, p, mode, mu) -> float:
 
 
 def recovery_landing(
-    policy: RecoveryPolicy, p: WalkerParams, terrain: Terrain, step_model: str, x: WalkerState, mode: Mode,
+    policy: RecoveryPolicy,
+    p: WalkerParams,
+    terrain: Terrain,
+    step_model: str,
+    x: WalkerState,
+    mode: Mode,
     u_r: float,
 ) -> float:
     """delta+ [m] of the shortest recovery step that makes the state stable where it lands.

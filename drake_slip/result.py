@@ -56,8 +56,13 @@ class SimulationResult:
 
 def _state_dict(x: WalkerState, mode: Mode) -> dict:
     return {
-        "x_c": x.x_c, "x_c_dot": x.x_c_dot, "x_f": x.x_f, "x_f_dot": x.x_f_dot,
-        "delta": x.delta, "delta_dot": x.delta_dot, "mode": mode.label,
+        "x_c": x.x_c,
+        "x_c_dot": x.x_c_dot,
+        "x_f": x.x_f,
+        "x_f_dot": x.x_f_dot,
+        "delta": x.delta,
+        "delta_dot": x.delta_dot,
+        "mode": mode.label,
     }
 
 
@@ -66,8 +71,13 @@ def event_dict(record: EventRecord, params, terrain) -> dict:
     before = _state_dict(record.before, record.mode_before)
     mu_before = terrain.mu_at(record.before.x_f)
     region = analysis.classify(record.before.delta, record.before.delta_dot, params, record.mode_before, mu_before)
-    return {"t": record.t, "kind": record.kind.label, **before, "region": region.label,
-            "after": _state_dict(record.after, record.mode_after)}
+    return {
+        "t": record.t,
+        "kind": record.kind.label,
+        **before,
+        "region": region.label,
+        "after": _state_dict(record.after, record.mode_after),
+    }
 
 
 def region_history(states: np.ndarray, modes: np.ndarray, config) -> np.ndarray:

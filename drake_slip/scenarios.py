@@ -114,8 +114,9 @@ def scenario(name: str, **overrides) -> ScenarioConfig:
     return dataclasses.replace(SCENARIOS[name], **overrides)
 
 
-def run_scenario(name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0,
-                 **overrides) -> SimulationResult:
+def run_scenario(
+    name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0, **overrides
+) -> SimulationResult:
     """Simulate a scenario with the Drake diagram and return its result."""
     from drake_slip.diagram import build_diagram, make_simulator
 

@@ -50,10 +50,12 @@ class RegionClassifier(LeafSystem):
 
     def _calc_pair(self, context, output):
         delta, delta_dot, _, mu = self._inputs(context)
-        output.SetFromVector([
-            float(analysis.classify(delta, delta_dot, self.params, Mode.STICK, mu)),
-            float(analysis.classify(delta, delta_dot, self.params, Mode.SLIP_FORWARD, mu)),
-        ])
+        output.SetFromVector(
+            [
+                float(analysis.classify(delta, delta_dot, self.params, Mode.STICK, mu)),
+                float(analysis.classify(delta, delta_dot, self.params, Mode.SLIP_FORWARD, mu)),
+            ]
+        )
 
     def _calc_nine_set(self, context, output):
         delta, delta_dot, _, mu = self._inputs(context)

@@ -77,10 +77,18 @@ class RecoveryController(LeafSystem):
         x = WalkerState(*self._state_in.Eval(context).tolist())
         mode = Mode(int(self._mode_in.Eval(context)[0]))
         active, since = context.get_discrete_state(self._memory).get_value().tolist()
-        value.set_value(decide(
-            self.policy, self.params, self.terrain, self.step_model, x, mode, context.get_time(),
-            Memory(active > 0.5, since),
-        ))
+        value.set_value(
+            decide(
+                self.policy,
+                self.params,
+                self.terrain,
+                self.step_model,
+                x,
+                mode,
+                context.get_time(),
+                Memory(active > 0.5, since),
+            )
+        )
 
     def _remember(self, context, state):
         memory = self.decision(context).memory

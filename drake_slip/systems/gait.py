@@ -35,7 +35,9 @@ class PeriodicGait(LeafSystem):
         self.spec = spec if spec is not None else GaitSpec()
         self._state_in = self.DeclareVectorInputPort("state", 4)
         self.DeclareVectorOutputPort(
-            "step_trigger", 1, lambda c, out: out.SetAtIndex(0, self.spec.half_step),
+            "step_trigger",
+            1,
+            lambda c, out: out.SetAtIndex(0, self.spec.half_step),
             prerequisites_of_calc={self.nothing_ticket()},
         )
         self.DeclareVectorOutputPort("step_landing", 1, self._calc_landing)

@@ -108,18 +108,14 @@ class TwoMassLipmPlant(LeafSystem):
 
         self.DeclareStateOutputPort("state", self._x)
         self.DeclareStateOutputPort("contact_mode", DiscreteStateIndex(self._mode))
-        self.DeclareVectorOutputPort(
-            "delta", 2, self._calc_delta, prerequisites_of_calc={self.xc_ticket()}
-        )
+        self.DeclareVectorOutputPort("delta", 2, self._calc_delta, prerequisites_of_calc={self.xc_ticket()})
         if self.control_period:  # the held value itself: no Python call when it is logged
             self.DeclareStateOutputPort("applied_cop_offset", DiscreteStateIndex(self._held_u))
         else:
             self.DeclareVectorOutputPort(
                 "applied_cop_offset", 1, self._calc_applied_u, prerequisites_of_calc={self.all_input_ports_ticket()}
             )
-        self.DeclareVectorOutputPort(
-            "friction_coefficient", 1, self._calc_mu, prerequisites_of_calc={self.xc_ticket()}
-        )
+        self.DeclareVectorOutputPort("friction_coefficient", 1, self._calc_mu, prerequisites_of_calc={self.xc_ticket()})
         self.DeclareStateOutputPort("events", self._log)
 
         kPos = WitnessFunctionDirection.kPositiveThenNonPositive
@@ -169,9 +165,17 @@ class TwoMassLipmPlant(LeafSystem):
             return None
         return StepRequest(*self._step_in.Eval(context).tolist())
 
-
-    def set_state(self, context, *, x_c: float, x_c_dot: float, x_f: float, x_f_dot: float = 0.0,
-                  mode: Mode | str | None = None, u_r: float = 0.0) -> None:
+    def set_state(
+        self,
+        context,
+        *,
+        x_c: float,
+        x_c_dot: float,
+        x_f: float,
+        x_f_dot: float = 0.0,
+        mode: Mode | str | None = None,
+        u_r: float = 0.0,
+    ) -> None:
         """Set the walker's state [m, m/s, m, m/s] in `context`.
 
         mode None picks the consistent one: sliding in the direction of x_f_dot, else stick or
@@ -188,8 +192,10 @@ class TwoMassLipmPlant(LeafSystem):
             else:
                 mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
         mode = Mode.parse(mode)
-        if (mode is Mode.STICK and x.x_f_dot != 0.0) or (mode is Mode.SLIP_FORWARD and x.x_f_dot < 0.0) or (
-            mode is Mode.SLIP_BACKWARD and x.x_f_dot > 0.0
+        if (
+            (mode is Mode.STICK and x.x_f_dot != 0.0)
+            or (mode is Mode.SLIP_FORWARD and x.x_f_dot < 0.0)
+            or (mode is Mode.SLIP_BACKWARD and x.x_f_dot > 0.0)
         ):
             raise ValueError(f"mode {mode.label} is inconsistent with x_f_dot = {x.x_f_dot}")
         context.SetContinuousState(list(x))
@@ -290,8 +296,13 @@ class TwoMassLipmPlant(LeafSystem):
     def _on_touchdown(self, context, event, state):
         records = []
         x, mode = self._step(
-            context.get_time(), self._state(context), self._mode_of(context), float(self._landing_in.Eval(context)[0]),
-            EventKind.HEEL_STRIKE, self._applied_u(context), records,
+            context.get_time(),
+            self._state(context),
+            self._mode_of(context),
+            float(self._landing_in.Eval(context)[0]),
+            EventKind.HEEL_STRIKE,
+            self._applied_u(context),
+            records,
         )
         self._commit(context, state, x, mode, records)
 

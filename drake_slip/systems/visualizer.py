@@ -1,0 +1,268 @@
+"""WalkerVisualizer: the walker and its phase plane in Meshcat, live or recorded for replay."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.geometry import Box, Cylinder, Meshcat, MeshcatParams, Rgba, Sphere
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+
+from drake_slip import analysis
+from drake_slip.labels import Mode, Region
+from drake_slip.params import Terrain, WalkerParams
+
+REGION_RGBA = {
+    Region.STABLE: Rgba(0.30, 0.75, 0.35, 1.0),
+    Region.RECOVERABLE: Rgba(0.98, 0.82, 0.25, 1.0),
+    Region.FALL_PRONE: Rgba(0.88, 0.30, 0.25, 1.0),
+}
+LEG_LINK = 0.53  # thigh and shank length of the five-link figure [m]: straight at |delta| = 0.32 m
+
+
+def make_local_meshcat(port: int | None = None) -> Meshcat:
+    """A Meshcat server bound to 127.0.0.1 only (the default binds every interface; DRAKE_NOTES 4)."""
+    return Meshcat(MeshcatParams(host="localhost", port=port))
+
+
+def _clip(polygon: list, a: float, b: float, c: float) -> list:
+    """Sutherland-Hodgman: the part of a convex polygon where a x + b y + c >= 0."""
+    out = []
+    for i, p in enumerate(polygon):
+        q = polygon[(i + 1) % len(polygon)]
+        fp, fq = a * p[0] + b * p[1] + c, a * q[0] + b * q[1] + c
+        if fp >= 0:
+            out.append(p)
+        if (fp >= 0) != (fq >= 0):
+            s = fp / (fp - fq)
+            out.append((p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1])))
+    return out
+
+
+def region_polygons(p: WalkerParams, mode: Mode, mu: float, window) -> dict:
+    """Region -> convex polygon [(delta, delta_dot)] of that region inside `window`
+    ((delta_min, delta_max), (delta_dot_min, delta_dot_max)), bounded by the mode's lines."""
+    (d0, d1), (v0, v1) = window
+    w = float(analysis.omega(p, mode))
+    k = float(analysis.pivot_offset(p, mode, mu))
+    a = p.r1 * p.u_max
+    box = [(d0, v0), (d1, v0), (d1, v1), (d0, v1)]
+    # m_rs * omega = delta_dot + omega delta + omega k; each region is one or two half-planes.
+    stable = _clip(box, w, 1.0, w * k)
+    not_stable = _clip(box, -w, -1.0, -w * k)
+    recoverable = _clip(not_stable, w, 1.0, w * (k + a))
+    fall = _clip(box, -w, -1.0, -w * (k + a))
+    return {Region.STABLE: stable, Region.RECOVERABLE: recoverable, Region.FALL_PRONE: fall}
+
+
+class WalkerVisualizer(LeafSystem):
+    """Draws the walker and the delta-delta_dot phase plane of its current contact mode.
+
+    .. pydrake_system::
+
+        name: WalkerVisualizer
+        input_ports:
+        - state
+        - contact_mode
+        - applied_cop_offset
+
+    The scene (Meshcat's 2D render mode, looking along +y): the body and foot masses, the
+    telescopic stance leg of the model, a five-link figure (torso, thighs, shanks) posed by
+    two-link inverse kinematics from the CoM to each foot, the CoP, an arrow on the foot while it
+    slides, and the ground coloured by friction (darker blue: more slippery). The view follows
+    the walker. Beside it, the phase plane: the stable / recoverable / fall-prone regions (green
+    / yellow / red) of the current mode and friction, the moving state coloured by its region,
+    and its trace. Publishes at `publish_period` [s]; every drawing call carries the simulation
+    time, so a Meshcat recording replays the run.
+    """
+
+    def __init__(
+        self,
+        *,
+        meshcat: Meshcat,
+        params: WalkerParams,
+        terrain: Terrain,
+        publish_period: float = 1.0 / 30.0,
+        phase_window=((-0.6, 0.4), (-0.6, 2.2)),
+        ground_extent=(-2.0, 12.0),
+        trace_period: float = 0.02,
+    ):
+        super().__init__()
+        self.meshcat, self.params, self.terrain = meshcat, params, terrain
+        self.phase_window = phase_window
+        self.trace_period = trace_period
+        self._state_in = self.DeclareVectorInputPort("state", 4)
+        self._mode_in = self.DeclareVectorInputPort("contact_mode", 1)
+        self._u_in = self.DeclareVectorInputPort("applied_cop_offset", 1)
+        self.DeclarePeriodicPublishEvent(publish_period, 0.0, self._draw)
+        self.DeclareForcedPublishEvent(self._draw)
+        self._mus = sorted({terrain.mu, *(mu for _, _, mu in terrain.patches)})
+        self._set_names = [f"{mode.label}_{j}" for mode in Mode for j in range(len(self._mus))]
+        self._set_up_scene(ground_extent)
+
+    @staticmethod
+    def AddToBuilder(builder, plant, meshcat: Meshcat, **options) -> WalkerVisualizer:
+        """Add a WalkerVisualizer fed by `plant` (a TwoMassLipmPlant) to `builder`; returns it."""
+        vis = builder.AddNamedSystem(
+            "visualizer", WalkerVisualizer(meshcat=meshcat, params=plant.params, terrain=plant.terrain, **options)
+        )
+        for name in ("state", "contact_mode", "applied_cop_offset"):
+            builder.Connect(plant.GetOutputPort(name), vis.GetInputPort(name))
+        return vis
+
+    # -- The static scene -------------------------------------------------------------------
+
+    def _phase_xy(self, delta, delta_dot):
+        """Scene (x, z) [m] of a phase-plane point: the panel spans x in [1.6, 4.0], z in [0, 2]."""
+        (d0, d1), (v0, v1) = self.phase_window
+        return 1.6 + 2.4 * (delta - d0) / (d1 - d0), 2.0 * (delta_dot - v0) / (v1 - v0)
+
+    def _set_up_scene(self, ground_extent):
+        m, p = self.meshcat, self.params
+        m.Delete("/drake_slip")
+        m.Set2dRenderMode(RigidTransform([0.0, -5.0, 0.0]), xmin=-1.4, xmax=4.2, ymin=-0.35, ymax=2.3)
+        # The walker's world, shifted every frame so the walker stays in view.
+        x0, x1 = ground_extent
+        edges = sorted({x0, x1, *(e for e in self.terrain.edges if x0 < e < x1)})
+        for i, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+            mu = self.terrain.mu_at(0.5 * (a + b))
+            shade = min(mu / 0.8, 1.0)
+            rgba = Rgba(0.55 * shade + 0.15, 0.55 * shade + 0.35, 0.6 * shade + 0.4 * (1 - shade) + 0.2, 1.0)
+            m.SetObject(f"/drake_slip/world/ground/{i}", Box(b - a, 0.2, 0.06), rgba)
+            m.SetTransform(f"/drake_slip/world/ground/{i}", RigidTransform([0.5 * (a + b), 0.05, -0.03]))
+        body = "/drake_slip/world/walker"
+        m.SetObject(f"{body}/com", Sphere(0.07), Rgba(0.15, 0.25, 0.55, 1.0))
+        m.SetObject(f"{body}/foot", Sphere(0.045), Rgba(0.2, 0.2, 0.2, 1.0))
+        m.SetObject(f"{body}/leg/geom", Cylinder(0.008, 1.0), Rgba(0.3, 0.3, 0.3, 0.6))
+        m.SetObject(f"{body}/cop", Box(0.05, 0.05, 0.02), Rgba(0.9, 0.1, 0.1, 1.0))
+        m.SetObject(f"{body}/slip/geom", Cylinder(0.015, 1.0), Rgba(0.95, 0.45, 0.0, 1.0))
+        m.SetObject(f"{body}/head", Sphere(0.1), Rgba(0.85, 0.7, 0.55, 1.0))
+        for link in ("torso", "stance_thigh", "stance_shank", "swing_thigh", "swing_shank"):
+            rgba = (
+                Rgba(0.25, 0.35, 0.6, 1.0) if link.startswith("stance") or link == "torso" else Rgba(0.5, 0.6, 0.8, 1.0)
+            )
+            m.SetObject(f"{body}/{link}/geom", Cylinder(0.03, 1.0), rgba)
+        for region, rgba in REGION_RGBA.items():
+            m.SetObject(f"{body}/badge/{region.label}", Box(0.16, 0.02, 0.08), rgba)
+        # The phase plane: axes, and one set of regions and lines per (mode, friction).
+        (d0, d1), (v0, v1) = self.phase_window
+        axes = np.array([[*self._phase_xy(d0, 0.0)], [*self._phase_xy(d1, 0.0)]])
+        m.SetLine(
+            "/drake_slip/phase/axis_delta", np.array([axes[:, 0], [-0.03] * 2, axes[:, 1]]), 2.0, Rgba(0.1, 0.1, 0.1, 1)
+        )
+        axes = np.array([[*self._phase_xy(0.0, v0)], [*self._phase_xy(0.0, v1)]])
+        m.SetLine(
+            "/drake_slip/phase/axis_delta_dot",
+            np.array([axes[:, 0], [-0.03] * 2, axes[:, 1]]),
+            2.0,
+            Rgba(0.1, 0.1, 0.1, 1),
+        )
+        for mode in Mode:
+            for j, mu in enumerate(self._mus):
+                path = f"/drake_slip/phase/sets/{mode.label}_{j}"
+                for region, polygon in region_polygons(p, mode, mu, self.phase_window).items():
+                    if len(polygon) < 3:
+                        continue
+                    xy = np.array([self._phase_xy(d, v) for d, v in polygon])
+                    vertices = np.array([xy[:, 0], np.zeros(len(xy)), xy[:, 1]])
+                    faces = np.array([[0, i, i + 1] for i in range(1, len(xy) - 1)], dtype=np.int32).T
+                    rgba = REGION_RGBA[region]
+                    m.SetTriangleMesh(
+                        f"{path}/{region.label}", vertices, faces, Rgba(rgba.r(), rgba.g(), rgba.b(), 0.55)
+                    )
+                m.SetProperty(path, "visible", False)
+        for region, rgba in REGION_RGBA.items():
+            m.SetObject(f"/drake_slip/phase/state/{region.label}", Sphere(0.045), rgba)
+
+    # -- Every frame ----------------------------------------------------------------------------
+
+    def _draw(self, context):
+        m, p = self.meshcat, self.params
+        t = context.get_time()
+        x_c, x_c_dot, x_f, x_f_dot = self._state_in.Eval(context).tolist()
+        mode = Mode(int(self._mode_in.Eval(context)[0]))
+        u_r = float(self._u_in.Eval(context)[0])
+        mu = self.terrain.mu_at(x_f)
+        delta, delta_dot = x_c - x_f, x_c_dot - x_f_dot
+        region = analysis.classify(delta, delta_dot, p, mode, mu)
+        body = "/drake_slip/world/walker"
+        m.SetTransform("/drake_slip/world", RigidTransform([-x_c, 0.0, 0.0]), t)
+        com, foot = np.array([x_c, 0.0, p.z_c]), np.array([x_f, 0.0, 0.0])
+        m.SetTransform(f"{body}/com", RigidTransform(com), t)
+        m.SetTransform(f"{body}/foot", RigidTransform(foot + [0, 0, 0.045]), t)
+        self._segment(f"{body}/leg", foot, com, t)
+        m.SetTransform(f"{body}/cop", RigidTransform([x_f - u_r, -0.05, 0.0]), t)
+        sliding = mode is not Mode.STICK
+        m.SetProperty(f"{body}/slip", "visible", sliding, t)
+        if sliding:
+            tip = foot + [math.copysign(max(0.3 * abs(x_f_dot), 0.05), x_f_dot), 0.0, 0.1]
+            self._segment(f"{body}/slip", foot + [0, 0, 0.1], tip, t)
+        # The five-link figure: hip at the CoM, the swing foot mirrored about it and lifted.
+        hip = com
+        swing = np.array([2 * x_c - x_f, 0.0, 0.08 * max(0.0, 1.0 - (delta / 0.35) ** 2)])
+        for leg, ankle in (("stance", foot), ("swing", swing)):
+            knee, ankle = _knee(hip, ankle)
+            self._segment(f"{body}/{leg}_thigh", hip, knee, t)
+            self._segment(f"{body}/{leg}_shank", knee, ankle, t)
+        shoulder = hip + [0.0, 0.0, 0.55]
+        self._segment(f"{body}/torso", hip, shoulder, t)
+        m.SetTransform(f"{body}/head", RigidTransform(shoulder + [0.0, 0.0, 0.14]), t)
+        for r in Region:
+            m.SetProperty(f"{body}/badge/{r.label}", "visible", r is region, t)
+        m.SetTransform(f"{body}/badge", RigidTransform(shoulder + [0.0, -0.05, 0.35]), t)
+        # Phase plane: the regions of this mode and friction, the state and its trace.
+        shown = f"{mode.label}_{self._mus.index(mu)}"
+        for name in self._set_names:
+            m.SetProperty(f"/drake_slip/phase/sets/{name}", "visible", name == shown, t)
+        (d0, d1), (v0, v1) = self.phase_window
+        xp, zp = self._phase_xy(min(max(delta, d0), d1), min(max(delta_dot, v0), v1))
+        m.SetTransform("/drake_slip/phase/state", RigidTransform([xp, -0.05, zp]), t)
+        for r in Region:
+            m.SetProperty(f"/drake_slip/phase/state/{r.label}", "visible", r is region, t)
+        dot = f"/drake_slip/phase/trace/{int(round(t / self.trace_period))}"
+        m.SetObject(dot, Sphere(0.012), Rgba(0.1, 0.1, 0.1, 0.8))
+        m.SetTransform(dot, RigidTransform([xp, -0.04, zp]))
+        m.SetProperty(dot, "visible", False, 0.0)
+        m.SetProperty(dot, "visible", True, t)
+
+    def _segment(self, path: str, a: np.ndarray, b: np.ndarray, t: float) -> None:
+        """Pose the unit cylinder at path/geom from a to b (Meshcat animates transforms and scale)."""
+        d = b - a
+        length = float(np.linalg.norm(d))
+        pitch = math.atan2(d[0], d[2])
+        self.meshcat.SetTransform(path, RigidTransform(RotationMatrix.MakeYRotation(pitch), (a + b) / 2), t)
+        self.meshcat.SetProperty(f"{path}/geom", "scale", [1.0, 1.0, max(length, 1e-6)], t)
+
+    # -- Recording -------------------------------------------------------------------------------
+
+    def start_recording(self) -> None:
+        """Record every frame from now on (for `replay_html`)."""
+        self.meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=True)
+
+    def finish_recording(self, root_context) -> None:
+        """Draw the final state, stop recording and load the recording into Meshcat."""
+        self.ForcedPublish(self.GetMyContextFromRoot(root_context))
+        self.meshcat.StopRecording()
+        self.meshcat.PublishRecording()
+
+    def replay_html(self) -> str:
+        """A self-contained HTML page of the scene and its recording (plays offline)."""
+        return self.meshcat.StaticHtml()
+
+
+def _knee(hip: np.ndarray, ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two-link inverse kinematics, knee forward: (knee, ankle reached) for equal links."""
+    d = ankle - hip
+    dist = float(np.linalg.norm(d))
+    reach = 2 * LEG_LINK * 0.999
+    if dist > reach:  # out of reach: a straight leg pointing at the foot
+        ankle = hip + d * (reach / dist)
+        d, dist = ankle - hip, reach
+    half = dist / 2
+    bend = math.sqrt(max(LEG_LINK**2 - half**2, 0.0))
+    unit = d / dist
+    forward = np.array([-unit[2], 0.0, unit[0]])  # d rotated by +90 deg in the x-z plane
+    if forward[0] < 0:
+        forward = -forward
+    return hip + unit * half + forward * bend, ankle
