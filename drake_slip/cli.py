@@ -100,7 +100,24 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--max-step", type=_finite, default=None, help="longest recovery step [m]")
     sim.add_argument("--no-recovery-steps", action="store_true", help="never take a recovery step")
     sim.add_argument("--force", action="store_true", help="overwrite existing output files")
+    sim.add_argument(
+        "--meshcat", action="store_true", help="serve the scene live in Meshcat and keep serving until Ctrl-C"
+    )
+    sim.add_argument("--port", type=int, default=None, help="Meshcat port (default: the first free from 7000)")
+    sim.add_argument("--realtime-rate", type=_finite, default=1.0, help="with --meshcat: simulated s per wall s")
     sim.set_defaults(run=_simulate)
+
+    dg = sub.add_parser("diagram", help="render the wired Diagram with Graphviz (SVG)")
+    target = dg.add_mutually_exclusive_group(required=True)
+    target.add_argument("--out", default=None, help="SVG file to write")
+    target.add_argument("--all", dest="all_dir", default=None, help="write every configuration's SVG into DIR")
+    dg.add_argument(
+        "--configuration",
+        default="closed_loop_walking",
+        help="closed_loop_walking | open_loop_ankle | standing_slip (default closed_loop_walking)",
+    )
+    dg.add_argument("--force", action="store_true", help="overwrite existing files")
+    dg.set_defaults(run=_diagram)
     return parser
 
 
@@ -201,10 +218,13 @@ def _scenarios(args) -> int:
 
 def _simulate(args) -> int:
     import dataclasses
+    import time
     from pathlib import Path
 
-    from drake_slip.outputs import check_writable
+    from drake_slip import plots
+    from drake_slip.outputs import atomic_write_text, check_writable
     from drake_slip.scenarios import run_scenario, scenario
+    from drake_slip.systems.visualizer import make_local_meshcat
 
     config = scenario(args.scenario)
     overrides = {}
@@ -222,20 +242,57 @@ def _simulate(args) -> int:
     if policy_changes:
         overrides["policy"] = dataclasses.replace(config.policy, **policy_changes)
     config = dataclasses.replace(config, **overrides)
+    if args.realtime_rate <= 0:
+        raise UsageError(f"--realtime-rate must be > 0, got {args.realtime_rate}")
 
     out = Path(args.out)
-    targets = [out / "result.json"] + ([Path(args.json_file)] if args.json_file else [])
-    check_writable(targets, force=args.force)
-    result = run_scenario(config)
-    for path in targets:
+    replay, result_json = out / "replay.html", out / "result.json"
+    figures = [out / name for name in plots.RUN_FIGURES]
+    json_files = [result_json] + ([Path(args.json_file)] if args.json_file else [])
+    check_writable([replay, *figures, *json_files], force=args.force)
+
+    meshcat = make_local_meshcat(port=args.port)
+    if args.meshcat:
+        print(f"Meshcat (live): {meshcat.web_url()}", flush=True)
+    result = run_scenario(config, meshcat=meshcat, realtime_rate=args.realtime_rate if args.meshcat else 0.0)
+    atomic_write_text(replay, meshcat.StaticHtml())
+    for path in json_files:
         result.write_json(path)
+    written = [replay, *json_files, *plots.write_run_figures(result, out)]
     s = result.summary
     print(
         f"{result.scenario}: {result.outcome} after {s['duration']:.3f} s: {s['steps']} steps "
         f"({s['recovery_steps']} recovery), {s['slips']} slips, {s['distance_walked']:.2f} m walked; "
         f"{result.termination}"
     )
-    print("wrote " + ", ".join(str(p) for p in targets))
+    print("wrote " + ", ".join(str(p) for p in written))
+    if args.meshcat:
+        print(f"serving the replay at {meshcat.web_url()} (its time slider is under Open Controls); Ctrl-C to stop")
+        while True:
+            time.sleep(1.0)
+    return 0
+
+
+def _diagram(args) -> int:
+    from pathlib import Path
+
+    from drake_slip.diagram import render_svg
+    from drake_slip.outputs import atomic_write_bytes, check_writable
+    from drake_slip.scenarios import DIAGRAM_CONFIGURATIONS, build_for
+
+    if args.configuration not in DIAGRAM_CONFIGURATIONS:
+        raise UsageError(
+            f"--configuration must be one of {', '.join(DIAGRAM_CONFIGURATIONS)}, got {args.configuration!r}"
+        )
+    if args.all_dir is not None:
+        jobs = [(name, Path(args.all_dir) / f"{name}.svg") for name in DIAGRAM_CONFIGURATIONS]
+    else:
+        jobs = [(args.configuration, Path(args.out))]
+    check_writable([path for _, path in jobs], force=args.force)
+    for name, path in jobs:
+        diagram, _ = build_for(DIAGRAM_CONFIGURATIONS[name])
+        atomic_write_bytes(path, render_svg(diagram))
+        print(f"wrote {path}")
     return 0
 
 

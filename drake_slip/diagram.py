@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import shutil
+import subprocess
 from typing import NamedTuple
 
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -104,6 +106,18 @@ def build_diagram(
     diagram = builder.Build()
     diagram.set_name("drake_slip_walker")
     return diagram, WalkerHandles(plant, classifier, controller, gait_system, loggers, visualizer)
+
+
+def render_svg(diagram, *, max_depth: int = 1) -> bytes:
+    """The Graphviz picture of a Diagram as SVG, drawn by the `dot` binary (Debian: graphviz)."""
+    dot = shutil.which("dot")
+    if dot is None:
+        raise FileNotFoundError("the Graphviz `dot` binary is not installed: apt-get install graphviz")
+    source = diagram.GetGraphvizString(max_depth=max_depth)
+    done = subprocess.run([dot, "-Tsvg"], input=source.encode(), capture_output=True, check=False, timeout=60)
+    if done.returncode != 0:
+        raise RuntimeError(f"dot failed: {done.stderr.decode(errors='replace').strip()}")
+    return done.stdout
 
 
 def make_simulator(

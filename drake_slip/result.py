@@ -104,7 +104,9 @@ def build_result(config, handles, root_context, *, fell: bool, message: str) -> 
     if "region" not in logs:
         logs["region"] = (logs["state"][0], region_history(logs["state"][1], logs["contact_mode"][1], config))
     kinds = [r.kind for r in records]
-    slips = kinds.count(EventKind.SLIP_ONSET)
+    # A run that starts sliding (set_state with a sliding foot) has had a slip without an onset.
+    started_sliding = logs["contact_mode"][1].size > 0 and logs["contact_mode"][1][0, 0] != Mode.STICK
+    slips = kinds.count(EventKind.SLIP_ONSET) + int(started_sliding)
     outcome = "fell" if fell else ("recovered" if slips else "walking")
     x0 = config.start()
     x_end = plant.get_state(plant_context)
@@ -112,7 +114,7 @@ def build_result(config, handles, root_context, *, fell: bool, message: str) -> 
         "distance_walked": x_end.x_c - x0[0],
         "steps": sum(kinds.count(k) for k in STEP_EVENTS),
         "heel_strikes": kinds.count(EventKind.HEEL_STRIKE),
-        "slips": slips,
+        "slips": slips,  # slip onsets, and one more if the run started sliding
         "recovery_steps": kinds.count(EventKind.RECOVERY_STEP),
         "duration": t_end,
     }

@@ -27,6 +27,7 @@ class ScenarioConfig:
     terrain: Terrain = field(default_factory=Terrain)
     gait: GaitSpec | None = field(default_factory=GaitSpec)  # None: standing, no heel strikes
     policy: RecoveryPolicy = field(default_factory=RecoveryPolicy)
+    constant_ankle: float | None = None  # [m]: open loop, a constant CoP offset and no controller
     step_model: str = "paper"  # "paper" or "at_rest"
     control_period: float | None = 1e-3  # [s]; None: continuous control
     duration: float = 6.0  # [s]
@@ -47,6 +48,10 @@ class ScenarioConfig:
             object.__setattr__(self, "initial_state", state)
         elif self.gait is None:
             raise ValueError("a scenario without a gait needs an initial_state")
+        if self.constant_ankle is not None:
+            object.__setattr__(self, "constant_ankle", require_finite("constant_ankle", self.constant_ankle))
+            if self.gait is not None:
+                raise ValueError("constant_ankle (open loop) needs gait=None: the gait's steps need the controller")
 
     def start(self) -> tuple[float, float, float, float]:
         """The initial (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s]."""
@@ -103,6 +108,31 @@ SCENARIOS: dict[str, ScenarioConfig] = {
 }
 
 
+# The three diagram configurations of diagrams/ (closed loop, open loop, standing), as scenarios.
+DIAGRAM_CONFIGURATIONS: dict[str, ScenarioConfig] = {
+    "closed_loop_walking": SCENARIOS["paper-example"],
+    "open_loop_ankle": ScenarioConfig(
+        name="open-loop-ankle",
+        description="the plant alone under a constant CoP offset u_r = 0.03 m: a heel-strike slip on mu = 0.15 "
+        "that ends, then a push-off slip",
+        gait=None,
+        constant_ankle=0.03,
+        terrain=Terrain(mu=0.15),
+        initial_state=(0.0, 0.6, 0.2, 0.0),
+        duration=1.0,
+    ),
+    "standing_slip": ScenarioConfig(
+        name="standing-slip",
+        description="standing on one foot on mu = 0.1 with the CoM 0.2 m behind it: the foot slips, the "
+        "controller steps and balances with the ankle, no gait",
+        gait=None,
+        terrain=Terrain(mu=0.1),
+        initial_state=(0.0, 0.5, 0.2, 0.0),
+        duration=1.0,
+    ),
+}
+
+
 def scenario(name: str, **overrides) -> ScenarioConfig:
     """The named scenario's configuration with `overrides` applied (ValueError for unknown names)."""
     if name not in SCENARIOS:
@@ -114,24 +144,34 @@ def scenario(name: str, **overrides) -> ScenarioConfig:
     return dataclasses.replace(SCENARIOS[name], **overrides)
 
 
-def run_scenario(
-    name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0, **overrides
-) -> SimulationResult:
-    """Simulate a scenario with the Drake diagram and return its result."""
-    from drake_slip.diagram import build_diagram, make_simulator
+def build_for(config: ScenarioConfig, *, meshcat=None, log_classifier: bool = False):
+    """diagram.build_diagram for a scenario configuration: (diagram, WalkerHandles)."""
+    from drake_slip.diagram import build_diagram
 
-    config = name_or_config if isinstance(name_or_config, ScenarioConfig) else scenario(name_or_config, **overrides)
-    if isinstance(name_or_config, ScenarioConfig) and overrides:
-        config = dataclasses.replace(config, **overrides)
-    diagram, handles = build_diagram(
+    open_loop = config.constant_ankle is not None
+    return build_diagram(
         params=config.params,
         terrain=config.terrain,
         step_model=config.step_model,
         control_period=config.control_period,
-        policy=config.policy,
-        gait=config.gait,
+        policy=None if open_loop else config.policy,
+        gait=None if open_loop else config.gait,
+        constant_ankle=config.constant_ankle,
+        log_classifier=log_classifier,
         meshcat=meshcat,
     )
+
+
+def run_scenario(
+    name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0, **overrides
+) -> SimulationResult:
+    """Simulate a scenario with the Drake diagram and return its result."""
+    from drake_slip.diagram import make_simulator
+
+    config = name_or_config if isinstance(name_or_config, ScenarioConfig) else scenario(name_or_config, **overrides)
+    if isinstance(name_or_config, ScenarioConfig) and overrides:
+        config = dataclasses.replace(config, **overrides)
+    diagram, handles = build_for(config, meshcat=meshcat)
     simulator = make_simulator(diagram, handles, accuracy=config.accuracy, max_reach=config.max_reach)
     context = simulator.get_mutable_context()
     plant_context = handles.plant.GetMyContextFromRoot(context)
