@@ -237,7 +237,8 @@ class WalkerVisualizer(LeafSystem):
     # -- Recording -------------------------------------------------------------------------------
 
     def start_recording(self) -> None:
-        """Record every frame from now on (for `replay_html`)."""
+        """Record every frame from now on (for `replay_html`), replacing any earlier recording."""
+        self.meshcat.DeleteRecording()
         self.meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=True)
 
     def finish_recording(self, root_context) -> None:

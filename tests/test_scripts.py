@@ -1,0 +1,71 @@
+"""Every runnable script in diagrams/ and examples/ runs (short) and writes what it promises."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _load(relative: str):
+    spec = importlib.util.spec_from_file_location(Path(relative).stem, ROOT / relative)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("name", ["closed_loop_walking", "open_loop_ankle", "standing_slip"])
+def test_diagram_script_simulates_and_writes_its_outputs(name, tmp_path):
+    """Each diagrams/ script runs a short simulation and writes result.json and replay.html."""
+    script = _load(f"diagrams/{name}.py")
+    assert script.main(["--short", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["summary"]["duration"] == pytest.approx(0.3)
+    assert result["outcome"] in ("recovered", "walking", "fell")
+    assert "<html" in (tmp_path / "replay.html").read_text()[:2000].lower()
+
+
+def test_diagram_script_refuses_to_overwrite(tmp_path, capsys):
+    """A second run into the same folder stops with one error line unless --force."""
+    script = _load("diagrams/standing_slip.py")
+    assert script.main(["--short", "--out", str(tmp_path)]) == 0
+    with pytest.raises(SystemExit) as stop:
+        script.main(["--short", "--out", str(tmp_path)])
+    assert stop.value.code == 2
+    assert "exists; pass --force" in capsys.readouterr().err
+    assert script.main(["--short", "--out", str(tmp_path), "--force"]) == 0
+
+
+def test_standing_slip_script_recovers_with_a_step(tmp_path):
+    """The standing configuration slips at once, steps, and stands (within its full second)."""
+    script = _load("diagrams/standing_slip.py")
+    assert script.main(["--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert result["outcome"] == "recovered"
+    assert result["summary"]["recovery_steps"] == 1
+
+
+def test_study_example_writes_its_table_and_map(tmp_path):
+    """examples/study_reaction_delay.py --short writes a 4-row CSV and a PNG map."""
+    study = _load("examples/study_reaction_delay.py")
+    assert study.main(["--short", "--out", str(tmp_path)]) == 0
+    lines = (tmp_path / "reaction_delay.csv").read_text().strip().splitlines()
+    assert lines[0].startswith("mu,delay,outcome") and len(lines) == 5
+    assert (tmp_path / "reaction_delay.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_interactive_example_uses_the_slider_values(capsys):
+    """One run of the interactive example, and its re-run honours the patch friction it is given:
+    mu = 0.23 slips stably (no recovery step), mu = 0.10 needs one."""
+    interactive = _load("examples/interactive_meshcat.py")
+    assert interactive.main(["--runs", "1", "--duration", "0.3", "--realtime-rate", "100"]) == 0
+    assert "patch mu = 0.10" in capsys.readouterr().out
+    from drake_slip.systems.visualizer import make_local_meshcat
+
+    meshcat = make_local_meshcat()
+    stable = interactive.rerun("paper-example", 0.23, 0.05, meshcat, 2.0, 100.0)
+    steps = interactive.rerun("paper-example", 0.10, 0.05, meshcat, 2.0, 100.0)
+    assert stable.summary["slips"] >= 1 and stable.summary["recovery_steps"] == 0
+    assert steps.summary["recovery_steps"] == 1
