@@ -261,7 +261,9 @@ def _classify_blocked(d: np.ndarray, v: np.ndarray, w: float, k: float, a: float
             np.add(mb, k, out=mb)
         # NaN or inf anywhere makes the block's sum non-finite: a cheap check on the hot path,
         # made exact (the sum of huge finite margins may overflow) only when it fires.
-        if not math.isfinite(mb.sum()):
+        with np.errstate(over="ignore"):
+            total = mb.sum()
+        if not math.isfinite(total):
             require_finite_array("delta", d[start:stop])
             require_finite_array("delta_dot", v[start:stop])
         np.less_equal(mb, 0.0, out=lob)

@@ -1,6 +1,5 @@
 """The Meshcat replay renders in a real headless browser, and Meshcat binds to localhost only."""
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -9,9 +8,9 @@ from binaries import require_binary
 from matplotlib import image
 
 from drake_slip.scenarios import run_scenario
+from drake_slip.screenshot import WINDOW, chromium_screenshot
 from drake_slip.systems.visualizer import make_local_meshcat
 
-WINDOW = (1280, 560)  # [px]; the 2D view's aspect
 MIN_PIXELS = 400  # a drawn region or walker covers far more than this
 
 
@@ -25,25 +24,9 @@ def replay(tmp_path_factory) -> Path:
     return path
 
 
-def _screenshot(chromium: str, html: Path, virtual_ms: int, out: Path) -> np.ndarray:
+def _screenshot(html: Path, virtual_ms: int, out: Path) -> np.ndarray:
     """A headless Chromium screenshot after `virtual_ms` of virtual time (DRAKE_NOTES 8), as RGB floats."""
-    command = [
-        chromium,
-        "--headless=new",
-        "--no-sandbox",
-        "--enable-unsafe-swiftshader",
-        "--use-angle=swiftshader",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        f"--user-data-dir={out.parent / f'profile_{virtual_ms}'}",
-        f"--window-size={WINDOW[0]},{WINDOW[1]}",
-        f"--virtual-time-budget={virtual_ms}",
-        f"--screenshot={out}",
-        html.as_uri(),
-    ]
-    subprocess.run(command, capture_output=True, timeout=120, check=True)
+    chromium_screenshot(html, out, virtual_ms=virtual_ms)
     return image.imread(out)[..., :3]
 
 
@@ -62,9 +45,9 @@ def _count(pixels: np.ndarray, region: str) -> int:
 def test_replay_shows_the_walker_and_the_coloured_regions_and_plays(replay, tmp_path):
     """Two playback times: both frames show the walker (left) and the green/yellow/red phase-plane
     regions (right), and the frames differ (the recording animates)."""
-    chromium = require_binary("chromium", "chromium")
-    early = _screenshot(chromium, replay, 800, tmp_path / "early.png")
-    late = _screenshot(chromium, replay, 2200, tmp_path / "late.png")
+    require_binary("chromium", "chromium")
+    early = _screenshot(replay, 800, tmp_path / "early.png")
+    late = _screenshot(replay, 2200, tmp_path / "late.png")
     assert early.shape[:2] == (WINDOW[1], WINDOW[0])
     split = early.shape[1] // 2
     for frame in (early, late):
