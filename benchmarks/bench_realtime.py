@@ -34,7 +34,9 @@ def _median_rtf(name: str, repeats: int, **overrides) -> tuple[float, float]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per row [-]")
-    parser.add_argument("--duration", type=float, default=None, help="simulated time per run [s] (default: the scenario's)")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="simulated time per run [s] (default: the scenario's)"
+    )
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
