@@ -119,6 +119,11 @@ class Terrain:
         e = self._edges
         return e[(e > lo) & (e < hi)]
 
+    def zones(self) -> tuple[tuple[float, float, float], ...]:
+        """The ground as consecutive (x_start, x_end, mu) [m, m, -] from -inf to +inf."""
+        bounds = [-math.inf, *self._edge_list, math.inf]
+        return tuple(zip(bounds[:-1], bounds[1:], self._value_list, strict=True))
+
     @property
     def edges(self) -> np.ndarray:
         """Every patch edge, sorted [m]."""

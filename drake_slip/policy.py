@@ -132,15 +132,16 @@ def recovery_landing(
     """
     if step_model not in STEP_MODELS:
         raise ValueError(f"step_model must be one of {STEP_MODELS}, got {step_model!r}")
-    mu = terrain.mu_at(x.x_f)
-    landing = x.delta
-    for _ in range(2):  # the landing point may lie on another friction patch: look there once
-        landing = _stable_landing(p, step_model, x, mode, u_r, mu, policy.step_margin)
-        mu_there = terrain.mu_at(x.x_c - landing)
-        if mu_there == mu:
-            break
-        mu = mu_there
-    x_st = min(max(landing - x.delta, -policy.max_step_length), policy.max_step_length)
+    # The requirement depends on mu where the foot lands, which depends on the step: take the
+    # shortest step over the friction zones, each landing inside its own zone.
+    best = math.inf
+    for x_start, x_end, mu in terrain.zones():
+        need = _stable_landing(p, step_model, x, mode, u_r, mu, policy.step_margin)
+        # x_f+ = x_c - delta+ in [x_start, x_end)  <=>  delta+ in (x_c - x_end, x_c - x_start]
+        low = max(need, math.nextafter(x.x_c - x_end, math.inf))
+        if low <= x.x_c - x_start:
+            best = min(best, low)
+    x_st = min(max(best - x.delta, -policy.max_step_length), policy.max_step_length)
     return x.delta + x_st
 
 

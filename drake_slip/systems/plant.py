@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (
     DiscreteStateIndex,
     LeafSystem,
+    PublishEvent,
     UnrestrictedUpdateEvent,
     WitnessFunctionDirection,
 )
@@ -73,6 +75,8 @@ class TwoMassLipmPlant(LeafSystem):
     - slip_onset (sticking): r1 mu(x_f) z_c - |delta + r1 u_r|; triggers when it reaches 0.
     - slip_end_forward / slip_end_backward (slipping): +-x_f_dot; triggers when the foot stops.
     - touchdown (step_trigger connected): delta - step_trigger; triggers when it reaches 0.
+    - patch_edge_i (slipping): x_f - edge_i for the two edges around the foot; triggers when the
+      sliding foot crosses onto another friction patch (no reset: it only ends the step there).
     """
 
     def __init__(
@@ -137,6 +141,16 @@ class TwoMassLipmPlant(LeafSystem):
             Mode.SLIP_FORWARD: [self._w_end_forward],
             Mode.SLIP_BACKWARD: [self._w_end_backward],
         }
+        # A sliding foot crossing a patch edge changes mu, a jump in the flow: one witness per edge
+        # (x_f - edge, either direction) makes the integrator stop exactly there. No state changes.
+        self._edges = self.terrain.edges.tolist()
+        self._w_edges = [
+            self.MakeWitnessFunction(
+                f"patch_edge_{i}", WitnessFunctionDirection.kCrossesZero,
+                lambda c, e=edge: self._state(c).x_f - e, PublishEvent(lambda c, ev: None),
+            )
+            for i, edge in enumerate(self._edges)
+        ]  # fmt: skip
         if self.control_period:
             self.DeclarePeriodicUnrestrictedUpdateEvent(self.control_period, 0.0, self._on_sample)
         else:
@@ -237,7 +251,11 @@ class TwoMassLipmPlant(LeafSystem):
         derivatives.SetFromVector(flow(x, u, self.params, mode, self.terrain.mu_at(x.x_f)))
 
     def DoGetWitnessFunctions(self, context):
-        witnesses = self._mode_witnesses[self._mode_of(context)]
+        mode = self._mode_of(context)
+        witnesses = self._mode_witnesses[mode]
+        if mode is not Mode.STICK and self._edges:  # the edges around the sliding foot
+            i = bisect.bisect_right(self._edges, self._state(context).x_f)
+            witnesses = witnesses + self._w_edges[max(i - 1, 0) : i + 1]
         if self._trigger_in.HasValue(context):
             return witnesses + [self._w_touchdown]
         return witnesses
