@@ -136,31 +136,37 @@ def recovery_landing(
     # shortest step over the friction zones, each landing inside its own zone.
     best = math.inf
     for x_start, x_end, mu in terrain.zones():
-        need = _stable_landing(p, step_model, x, mode, u_r, mu, policy.step_margin)
         # x_f+ = x_c - delta+ in [x_start, x_end)  <=>  delta+ in (x_c - x_end, x_c - x_start]
-        low = max(need, math.nextafter(x.x_c - x_end, math.inf))
-        if low <= x.x_c - x_start:
-            best = min(best, low)
-    x_st = min(max(best - x.delta, -policy.max_step_length), policy.max_step_length)
-    return x.delta + x_st
+        zone = (math.nextafter(x.x_c - x_end, math.inf), x.x_c - x_start)
+        for low, high in _stable_landings(p, step_model, x, mode, u_r, mu, policy.step_margin):
+            low, high = max(low, zone[0]), min(high, zone[1])
+            while low <= high and not x_start <= x.x_c - low < x_end:  # rounding at the zone's edge
+                low = math.nextafter(low, math.inf)
+            if low <= high:
+                best = min(best, low)
+    if abs(best - x.delta) <= policy.max_step_length:
+        return best  # not x.delta + x_st: that rounding could put the foot across a zone edge
+    return x.delta + math.copysign(policy.max_step_length, best - x.delta)
 
 
-def _stable_landing(p, step_model, x: WalkerState, mode, u_r, mu, margin) -> float:
+def _stable_landings(p, step_model, x: WalkerState, mode, u_r, mu, margin) -> list[tuple[float, float]]:
+    """Closed intervals of delta+ [m] where the new foot is stable (by `margin`) in the mode it
+    lands in, on ground of friction mu."""
     v = x.x_c_dot  # delta_dot once the new foot is at rest
+    stick_need = -v / p.omega_n + margin
     if step_model == "paper" and x.x_f_dot != 0.0:
         # Lands sliding in the same mode with delta_dot unchanged: delta+ on that mode's B^rs
         # plus the margin. The slide ends (at once on a grippy patch), so the foot must also be
-        # stable sticking with delta_dot = x_c_dot: the longer of the two steps.
-        sliding = x.delta + analysis.recovery_step(x.delta, x.delta_dot, p, mode, mu, margin)
-        return max(sliding, -v / p.omega_n + margin)
-    limit = p.r1 * mu * p.z_c
-    shift = p.r1 * u_r
-    # Candidates from the shortest step up: the new foot slips forward (CoM far behind it),
-    # sticks, or slips backward; each stable in the mode it lands in.
-    forward = -v / p.omega_s - mu * p.z_c + margin
-    if forward + shift < -limit:
-        return forward
-    stick = max(-v / p.omega_n + margin, -limit - shift)
-    if stick + shift <= limit:
-        return stick
-    return max(limit - shift + 1e-9, mu * p.z_c - v / p.omega_s + margin)
+        # stable sticking with delta_dot = x_c_dot.
+        sliding_need = x.delta + analysis.recovery_step(x.delta, x.delta_dot, p, mode, mu, margin)
+        return [(max(sliding_need, stick_need), math.inf)]
+    # At rest the friction cone at the landing decides the mode: the new foot slips forward
+    # (CoM far behind it), sticks, or slips backward; each with its own stable set.
+    limit, shift = p.r1 * mu * p.z_c, p.r1 * u_r
+    forward_need = -v / p.omega_s - mu * p.z_c + margin
+    backward_need = mu * p.z_c - v / p.omega_s + margin
+    return [
+        (forward_need, math.nextafter(-limit - shift, -math.inf)),
+        (max(stick_need, -limit - shift), limit - shift),
+        (max(backward_need, math.nextafter(limit - shift, math.inf)), math.inf),
+    ]
