@@ -13,6 +13,7 @@ import re
 import sys
 
 from drake_slip import analysis
+from drake_slip.errors import SimulationError
 from drake_slip.labels import Mode, Region
 from drake_slip.params import WalkerParams
 
@@ -307,6 +308,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("drake-slip: interrupted", file=sys.stderr)
         return 130
+    except SimulationError as e:  # the run itself went wrong, not the input
+        print(f"drake-slip: simulation failed: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

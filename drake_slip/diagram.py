@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 import shutil
 import subprocess
@@ -20,6 +21,9 @@ from drake_slip.walking import GaitSpec
 INTEGRATOR = "runge_kutta3"  # cheapest accurate scheme for these smooth per-mode linear flows
 DEFAULT_ACCURACY = 1e-7  # integrator and context accuracy: event times to ~3e-8 s (DRAKE_NOTES 1)
 DEFAULT_MAX_STEP = 0.01  # [s]
+MAX_EVENT_RATE = 200.0  # hybrid events per simulated second beyond which a run is chattering
+CHATTERING = "event chattering"
+
 
 
 class WalkerHandles(NamedTuple):
@@ -127,13 +131,17 @@ def make_simulator(
     accuracy: float = DEFAULT_ACCURACY,
     max_step: float = DEFAULT_MAX_STEP,
     max_reach: float = 0.6,
+    max_event_rate: float = MAX_EVENT_RATE,
 ) -> Simulator:
     """A Simulator with RK3 at `accuracy` (set on both the integrator and the Context: witness
-    localization needs the latter; DRAKE_NOTES 0.1) and a fall monitor: the run terminates when
-    |delta| exceeds `max_reach` [m], the leg's reach."""
+    localization needs the latter; DRAKE_NOTES 0.1) and a monitor: the run terminates when
+    |delta| exceeds `max_reach` [m], the leg's reach (a fall), and fails with a SimulationError
+    when more than `max_event_rate` hybrid events happen within one simulated second
+    (chattering)."""
     accuracy = require_positive("accuracy", accuracy)
     max_step = require_positive("max_step", max_step)
     max_reach = require_positive("max_reach", max_reach)
+    max_event_rate = require_positive("max_event_rate", max_event_rate)
     simulator = Simulator(diagram)
     integrator = ResetIntegratorFromFlags(simulator, INTEGRATOR, max_step)
     integrator.set_target_accuracy(accuracy)
@@ -141,12 +149,25 @@ def make_simulator(
     plant = handles.plant
     plant_context = plant.GetMyContextFromRoot(simulator.get_context())  # the monitor's root is this context
 
+    counted = [0]  # events already checked for chattering
+
     def monitor(root_context):
         x = plant.get_state(plant_context)
         if abs(x.delta) > max_reach or not math.isfinite(x.delta):
             return EventStatus.ReachedTermination(
                 plant, f"fell: |delta| = {abs(x.delta):.3f} m exceeds the leg reach {max_reach} m"
             )
+        events = plant.get_events(plant_context)
+        if len(events) > counted[0]:
+            counted[0] = len(events)
+            recent = bisect.bisect_right([e.t for e in events], root_context.get_time() - 1.0)
+            if len(events) - recent > max_event_rate:
+                # (EventStatus.Failed from a Python monitor crashes pydrake 1.51; run_scenario turns
+                # this termination into a SimulationError instead.)
+                return EventStatus.ReachedTermination(
+                    plant, f"{CHATTERING}: {len(events) - recent} hybrid events in the last simulated second "
+                    f"(more than {max_event_rate:g}); last: {events[-1].kind.label} at t = {events[-1].t:.6f} s",
+                )  # fmt: skip
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from drake_slip.errors import SimulationError
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import RecoveryPolicy
 from drake_slip.result import SimulationResult, build_result
@@ -35,6 +36,7 @@ class ScenarioConfig:
     #   None: just after a nominal heel strike with the CoM at x = 0
     max_reach: float = 0.6  # |delta| beyond this is a fall [m]
     accuracy: float = 1e-7  # integrator and context accuracy
+    max_event_rate: float = 200.0  # hybrid events per simulated second beyond which the run fails (chattering)
 
     def __post_init__(self):
         object.__setattr__(self, "duration", require_positive("duration", self.duration))
@@ -166,13 +168,15 @@ def run_scenario(
     name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0, **overrides
 ) -> SimulationResult:
     """Simulate a scenario with the Drake diagram and return its result."""
-    from drake_slip.diagram import make_simulator
+    from drake_slip.diagram import CHATTERING, make_simulator
 
     config = name_or_config if isinstance(name_or_config, ScenarioConfig) else scenario(name_or_config, **overrides)
     if isinstance(name_or_config, ScenarioConfig) and overrides:
         config = dataclasses.replace(config, **overrides)
     diagram, handles = build_for(config, meshcat=meshcat)
-    simulator = make_simulator(diagram, handles, accuracy=config.accuracy, max_reach=config.max_reach)
+    simulator = make_simulator(
+        diagram, handles, accuracy=config.accuracy, max_reach=config.max_reach, max_event_rate=config.max_event_rate
+    )
     context = simulator.get_mutable_context()
     plant_context = handles.plant.GetMyContextFromRoot(context)
     x_c, x_c_dot, x_f, x_f_dot = config.start()
@@ -183,6 +187,8 @@ def run_scenario(
         handles.visualizer.start_recording()
     simulator.Initialize()
     status = simulator.AdvanceTo(config.duration)
+    if CHATTERING in status.message():
+        raise SimulationError(f"scenario {config.name}: {status.message()}")
     # The pending control sample at the final time belongs to the next interval; not run.
     if handles.visualizer is not None:
         handles.visualizer.finish_recording(context)

@@ -189,3 +189,12 @@ def test_unknown_scenario_and_field_are_refused():
         scenario("walking", speed=3.0)
     with pytest.raises(ValueError, match="duration must be finite and > 0"):
         scenario("walking", duration=-1.0)
+
+
+def test_event_chattering_is_a_clear_error():
+    """More hybrid events per simulated second than allowed stops the run with a SimulationError."""
+    from drake_slip.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="event chattering: 3 hybrid events in the last simulated second"):
+        run_scenario("paper-example", duration=2.0, max_event_rate=2.0)
+    assert run_scenario("paper-example", duration=2.0).outcome == "recovered"  # the default bound is far above

@@ -1,0 +1,5 @@
+"""drake_slip's own exceptions (bad input is always a plain ValueError naming the field)."""
+
+
+class SimulationError(RuntimeError):
+    """A simulation that cannot go on meaningfully, e.g. chattering between contact modes."""
