@@ -108,6 +108,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--realtime-rate", type=_finite, default=1.0, help="with --meshcat: simulated s per wall s")
     sim.set_defaults(run=_simulate)
 
+    fg = sub.add_parser("figures", help="the paper's figures (Figs. 2-5), reproduced as PNG")
+    fg.add_argument("--out", default="drake_slip_out/figures", help="output folder")
+    fg.add_argument("--mu", type=_finite, default=0.15, help="friction coefficient of the slip figures [-]")
+    fg.add_argument("--force", action="store_true", help="overwrite existing files")
+    _add_params(fg)
+    fg.set_defaults(run=_figures)
+
     dg = sub.add_parser("diagram", help="render the wired Diagram with Graphviz (SVG)")
     target = dg.add_mutually_exclusive_group(required=True)
     target.add_argument("--out", default=None, help="SVG file to write")
@@ -252,7 +259,7 @@ def _simulate(args) -> int:
     json_files = [result_json] + ([Path(args.json_file)] if args.json_file else [])
     check_writable([replay, *figures, *json_files], force=args.force)
 
-    meshcat = make_local_meshcat(port=args.port)
+    meshcat = make_local_meshcat(port=args.port, quiet=not args.meshcat)
     if args.meshcat:
         print(f"Meshcat (live): {meshcat.web_url()}", flush=True)
     result = run_scenario(config, meshcat=meshcat, realtime_rate=args.realtime_rate if args.meshcat else 0.0)
@@ -271,6 +278,22 @@ def _simulate(args) -> int:
         print(f"serving the replay at {meshcat.web_url()} (its time slider is under Open Controls); Ctrl-C to stop")
         while True:
             time.sleep(1.0)
+    return 0
+
+
+def _figures(args) -> int:
+    from pathlib import Path
+
+    from drake_slip import plots
+    from drake_slip.outputs import check_writable
+
+    p = _params(args)
+    if not args.mu >= 0:
+        raise UsageError(f"--mu must be >= 0, got {args.mu}")
+    out = Path(args.out)
+    check_writable([out / name for name in plots.PAPER_FIGURES], force=args.force)
+    for path in plots.write_paper_figures(out, p=p, mu=args.mu):
+        print(f"wrote {path}")
     return 0
 
 

@@ -608,8 +608,9 @@ def plot_nine_sets(p: WalkerParams, mu: float, ax=None, *, xlim=(-0.4, 0.05), yl
     leg = None
     if legend:
         leg = ax.legend(handles=list(lines.values()), loc="upper right", fontsize=9, framealpha=0.9)
-    s8 = "S8 exists" if analysis.s8_exists(p, mu) else "no S8 in the upper half-plane"
-    _set_title(ax, title, rf"Normal and slip regions overlaid, $\mu = {mu:g}$ ({s8})")
+    no_s8 = r"(no $S_8$ in the upper half-plane: $\mu z_c \leq r_1 u_r^{\max}$)"
+    s8 = "" if analysis.s8_exists(p, mu) else "\n" + no_s8
+    _set_title(ax, title, rf"Normal and slip regions overlaid, $\mu = {mu:g}${s8}")
     return NineSetArtists(ax, fill_artists, lines, points, point_labels, set_labels, tuple(missing), leg)
 
 
@@ -706,9 +707,9 @@ def progression_difference(p: WalkerParams, mu: float, state, d_delta0: float, *
         raise ValueError(f"need delta_dot0 > 0 and d_delta0 > 0, got {v0} and {dd0}")
     w = float(analysis.omega(p, mode))
     c = float(analysis.pivot_offset(p, mode, mu, u_r0))
-    if not float(analysis.divergent_margin(d0 + dd0, v0, p, mode, mu, u_r0)) < 0.0:
-        raise ValueError("x0 + (d_delta0, 0) must be falling under u_r0 (divergent margin < 0): "
-                         f"delta0 + d_delta0 = {d0 + dd0} is too close to the pivot {-c}")
+    margin = float(analysis.divergent_margin(d0 + dd0, v0, p, mode, mu, u_r0))
+    if not margin < 0.0:
+        raise ValueError(f"x0 + (d_delta0, 0) must be falling under u_r0 (divergent margin < 0), got {margin:.4g} m")
     vgrid = np.linspace(0.0, v0, n)
     deltas = []
     for start in (d0, d0 + dd0):
@@ -1015,7 +1016,8 @@ def plot_run_phase(result, ax=None, *, mode=None, mu=None, xlim=None, ylim=None,
         handles += [h for h in path + [m.marker for m in marks] if not h.get_label().startswith("_")]
         ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
     where = "" if mode is Mode.STICK else rf" at $\mu = {mu:g}$"
-    _set_title(ax, title, f"{result.scenario} ({result.outcome}): regions of {mode.label}{where}")
+    name = result.scenario if result.outcome == result.scenario else f"{result.scenario} ({result.outcome})"
+    _set_title(ax, title, f"{name}: path over the regions of {mode.label}{where}")
     return PhaseArtists(ax, background, mode, mu, path, ref, marks)
 
 

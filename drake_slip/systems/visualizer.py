@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -21,9 +22,19 @@ REGION_RGBA = {
 LEG_LINK = 0.53  # thigh and shank length of the five-link figure [m]: straight at |delta| = 0.32 m
 
 
-def make_local_meshcat(port: int | None = None) -> Meshcat:
-    """A Meshcat server bound to 127.0.0.1 only (the default binds every interface; DRAKE_NOTES 4)."""
-    return Meshcat(MeshcatParams(host="localhost", port=port))
+def make_local_meshcat(port: int | None = None, *, quiet: bool = True) -> Meshcat:
+    """A Meshcat server bound to 127.0.0.1 only (the default binds every interface; DRAKE_NOTES 4).
+
+    quiet: no "Meshcat listening" log line (for headless runs that only save the replay).
+    """
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    if quiet:
+        drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(MeshcatParams(host="localhost", port=port))
+    finally:
+        drake_log.setLevel(level)
 
 
 def _clip(polygon: list, a: float, b: float, c: float) -> list:

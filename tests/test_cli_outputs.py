@@ -1,0 +1,77 @@
+"""The output-writing commands: simulate, figures, diagram (in-process, through cli.main)."""
+
+import json
+
+import pytest
+from binaries import require_binary
+
+from drake_slip import plots
+from drake_slip.cli import main
+
+
+def _error_lines(capsys) -> list[str]:
+    return [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+
+
+def test_simulate_writes_replay_figures_and_json(tmp_path, capsys):
+    """`simulate` (default paper-example) writes replay.html, result.json and the run's figures."""
+    extra = tmp_path / "copy.json"
+    assert main(["simulate", "--out", str(tmp_path / "out"), "--duration", "2.0", "--json", str(extra)]) == 0
+    out = tmp_path / "out"
+    result = json.loads((out / "result.json").read_text())
+    assert result["scenario"] == "paper-example" and result["outcome"] == "recovered"
+    assert json.loads(extra.read_text()) == result
+    assert "recovered" in capsys.readouterr().out
+    for name in plots.RUN_FIGURES:
+        assert (out / name).read_bytes()[:4] == b"\x89PNG"
+    html = (out / "replay.html").read_text()
+    assert "<html" in html[:2000].lower() and len(html) > 100_000  # three.js and the recording inline
+
+
+def test_simulate_never_overwrites_without_force(tmp_path, capsys):
+    """A second simulate into the same folder refuses in one line (exit 2) and leaves the files as they were."""
+    out = tmp_path / "out"
+    assert main(["simulate", "--out", str(out), "--duration", "0.5"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    assert main(["simulate", "--out", str(out), "--duration", "0.7"]) == 2
+    lines = _error_lines(capsys)
+    assert len(lines) == 1 and lines[0].startswith("drake-slip: error:") and "--force" in lines[0]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert main(["simulate", "--out", str(out), "--duration", "0.7", "--force"]) == 0
+    assert json.loads((out / "result.json").read_text())["summary"]["duration"] == pytest.approx(0.7)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--scenario", "nope"], ["--duration", "-1"], ["--duration", "nan"], ["--reaction-delay", "-0.1"],
+     ["--max-step", "0"], ["--step-model", "sideways"], ["--realtime-rate", "0"]],
+)  # fmt: skip
+def test_simulate_refuses_bad_options_in_one_line(tmp_path, capsys, argv):
+    """Bad simulate options print one error line, exit 2, and write nothing."""
+    out = tmp_path / "out"
+    assert main(["simulate", "--out", str(out), *argv]) == 2
+    lines = _error_lines(capsys)
+    assert len(lines) == 1 and lines[0].startswith("drake-slip: error:"), lines
+    assert not out.exists()
+
+
+def test_figures_writes_every_paper_figure(tmp_path, capsys):
+    """`figures --out DIR` writes the paper's figures as PNG files."""
+    assert main(["figures", "--out", str(tmp_path), "--mu", "0.04"]) == 0
+    for name in plots.PAPER_FIGURES:
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    assert main(["figures", "--out", str(tmp_path), "--mu", "-1", "--force"]) == 2
+
+
+def test_diagram_renders_every_configuration(tmp_path):
+    """`diagram --all DIR` writes each configuration's Graphviz SVG naming its systems and ports."""
+    require_binary("dot", "graphviz")
+    assert main(["diagram", "--all", str(tmp_path)]) == 0
+    svg = (tmp_path / "closed_loop_walking.svg").read_text()
+    for name in ("TwoMassLipmPlant", "RecoveryController", "PeriodicGait", "RegionClassifier", "ankle_cop_offset"):
+        assert name in svg
+    assert "RecoveryController" not in (tmp_path / "open_loop_ankle.svg").read_text()
+    assert "PeriodicGait" not in (tmp_path / "standing_slip.svg").read_text()
+    assert main(["diagram", "--out", str(tmp_path / "one.svg"), "--configuration", "standing_slip"]) == 0
+    assert main(["diagram", "--out", str(tmp_path / "x.svg"), "--configuration", "nope"]) == 2
