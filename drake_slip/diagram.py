@@ -25,7 +25,6 @@ MAX_EVENT_RATE = 200.0  # hybrid events per simulated second beyond which a run 
 CHATTERING = "event chattering"
 
 
-
 class WalkerHandles(NamedTuple):
     """The systems of a built diagram, by role; None where a configuration has no such system."""
 

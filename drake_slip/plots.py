@@ -82,8 +82,11 @@ _SAFE, _FALLING = "#2e7d32", "#c62828"  # Fig. 2 manifolds
 _LINE_COLORS = {"rs": "#1b5e20", "rf": "#8e1b1b"}
 _LINE_STYLES = {Mode.STICK: "-", Mode.SLIP_FORWARD: "--", Mode.SLIP_BACKWARD: "-."}
 _PREFIX = {Mode.STICK: "n", Mode.SLIP_FORWARD: "sl", Mode.SLIP_BACKWARD: "slb"}
-_MODE_NAMES = {Mode.STICK: "normal walking (stick)", Mode.SLIP_FORWARD: "forward slip",
-               Mode.SLIP_BACKWARD: "backward slip"}
+_MODE_NAMES = {
+    Mode.STICK: "normal walking (stick)",
+    Mode.SLIP_FORWARD: "forward slip",
+    Mode.SLIP_BACKWARD: "backward slip",
+}
 _MODE_COLORS = {Mode.STICK: "#212121", Mode.SLIP_FORWARD: "#1f4e9c", Mode.SLIP_BACKWARD: "#7b3294"}
 _REGION_NAMES = {Region.STABLE: "stable", Region.RECOVERABLE: "recoverable", Region.FALL_PRONE: "fall-prone"}
 _REGION_SUP = {Region.STABLE: "s", Region.RECOVERABLE: "r", Region.FALL_PRONE: "f"}
@@ -100,6 +103,8 @@ _STEP_KINDS = ("heel_strike", "recovery_step")
 def _event_style(kind: str) -> tuple[str, str, str]:
     """(colour, marker, line style) of an event kind."""
     return _EVENT_STYLE.get(kind, ("0.3", "o", "--"))
+
+
 _DELTA_LABEL = r"$\delta = x_c - x_f$ [m]"
 _DELTA_DOT_LABEL = r"$\dot\delta$ [m/s]"
 _TABLE_DELAYS = (0.0, 0.05, 0.1, 0.2)  # [s], the delays of the MODEL.md 3.7 table
@@ -380,9 +385,21 @@ def _label_point(poly: np.ndarray, inside) -> np.ndarray | None:
 # Fig. 2: invariant manifolds
 
 
-def plot_manifolds(p: WalkerParams, mu: float, mode, ax=None, *, xlim=(-0.4, 0.4), ylim=(-1.6, 1.6),
-                   n_levels: int = 5, u_r: float = 0.0, arrows: bool = True, shade: bool = True,
-                   legend: bool | str = True, title=True) -> ManifoldArtists:
+def plot_manifolds(
+    p: WalkerParams,
+    mu: float,
+    mode,
+    ax=None,
+    *,
+    xlim=(-0.4, 0.4),
+    ylim=(-1.6, 1.6),
+    n_levels: int = 5,
+    u_r: float = 0.0,
+    arrows: bool = True,
+    shade: bool = True,
+    legend: bool | str = True,
+    title=True,
+) -> ManifoldArtists:
     """Invariant manifolds (u_r = 0) of one contact mode in the delta-delta_dot plane (paper Fig. 2).
 
     The level sets of the orbital energy delta_dot^2 - omega^2 (delta + c)^2 (eqs. 4, 7; the
@@ -432,9 +449,14 @@ def plot_manifolds(p: WalkerParams, mu: float, mode, ax=None, *, xlim=(-0.4, 0.4
         if arrows:
             arrow_artists += _flow_arrows(ax, d, v, color, xlim, ylim)
     sep_x, sep_y = _segment(-w, -w * c, xlim, ylim)
-    (separatrix,) = ax.plot(sep_x, sep_y, color="black", linewidth=2.6, zorder=4,
-                            label=r"separatrix $\mathcal{B}$ (stable manifold, $"
-                            + _line_label(mode, "rs").strip("$") + "$)")
+    (separatrix,) = ax.plot(
+        sep_x,
+        sep_y,
+        color="black",
+        linewidth=2.6,
+        zorder=4,
+        label=r"separatrix $\mathcal{B}$ (stable manifold, $" + _line_label(mode, "rs").strip("$") + "$)",
+    )
     separatrix.set_gid(f"B_{_PREFIX[mode]}^rs")
     unstable = []
     for side, color in ((1.0, _SAFE), (-1.0, _FALLING)):  # delta_dot = +w (delta + c), on each side of the saddle
@@ -443,28 +465,59 @@ def plot_manifolds(p: WalkerParams, mu: float, mode, ax=None, *, xlim=(-0.4, 0.4
         (half,) = ax.plot(x, w * (x + c), color=color, linewidth=2.0, linestyle="--", zorder=3)
         unstable.append(half)
     unstable[0].set_label("unstable manifold")
-    (saddle,) = ax.plot([-c], [0.0], "o", color="white", markeredgecolor="black", markersize=7, zorder=6,
-                        label=f"saddle ($\\delta = {-c + 0.0:.3f}$ m)")
+    (saddle,) = ax.plot(
+        [-c],
+        [0.0],
+        "o",
+        color="white",
+        markeredgecolor="black",
+        markersize=7,
+        zorder=6,
+        label=f"saddle ($\\delta = {-c + 0.0:.3f}$ m)",
+    )
     _phase_axes(ax, xlim, ylim)
     if legend:
-        ax.legend(handles=_manifold_handles(separatrix, unstable[0], saddle), fontsize=8, framealpha=0.9,
-                  loc=legend if isinstance(legend, str) else "lower right")
-    name = {Mode.STICK: r"normal walking $\mathcal{M}_\mathrm{n}$", Mode.SLIP_FORWARD:
-            rf"forward slip $\mathcal{{M}}_\mathrm{{s}}$, $\mu = {mu:g}$",
-            Mode.SLIP_BACKWARD: rf"backward slip, $\mu = {mu:g}$"}[mode]
+        ax.legend(
+            handles=_manifold_handles(separatrix, unstable[0], saddle),
+            fontsize=8,
+            framealpha=0.9,
+            loc=legend if isinstance(legend, str) else "lower right",
+        )
+    name = {
+        Mode.STICK: r"normal walking $\mathcal{M}_\mathrm{n}$",
+        Mode.SLIP_FORWARD: rf"forward slip $\mathcal{{M}}_\mathrm{{s}}$, $\mu = {mu:g}$",
+        Mode.SLIP_BACKWARD: rf"backward slip, $\mu = {mu:g}$",
+    }[mode]
     _set_title(ax, title, f"Invariant manifolds ($u_r = {u_r:g}$): {name}")
     return ManifoldArtists(ax, safe, falling, separatrix, unstable, saddle, arrow_artists, shading)
 
 
 def _manifold_handles(separatrix=None, unstable=None, saddle=None) -> list:
     """Legend entries of Fig. 2 (generic when the artists are not given: for a figure legend)."""
-    return [Line2D([], [], color=_SAFE, linewidth=1.5, label="safe manifolds"),
-            Line2D([], [], color=_FALLING, linewidth=1.5, label="falling manifolds"),
-            separatrix or Line2D([], [], color="black", linewidth=2.6,
-                                 label=r"separatrix $\mathcal{B}$ (stable manifold, $= \mathcal{B}^\mathrm{rs}$)"),
-            unstable or Line2D([], [], color=_SAFE, linewidth=2.0, linestyle="--", label="unstable manifold"),
-            saddle or Line2D([], [], marker="o", color="white", markeredgecolor="black", markersize=7,
-                             linestyle="none", label="saddle (pivot)")]
+    return [
+        Line2D([], [], color=_SAFE, linewidth=1.5, label="safe manifolds"),
+        Line2D([], [], color=_FALLING, linewidth=1.5, label="falling manifolds"),
+        separatrix
+        or Line2D(
+            [],
+            [],
+            color="black",
+            linewidth=2.6,
+            label=r"separatrix $\mathcal{B}$ (stable manifold, $= \mathcal{B}^\mathrm{rs}$)",
+        ),
+        unstable or Line2D([], [], color=_SAFE, linewidth=2.0, linestyle="--", label="unstable manifold"),
+        saddle
+        or Line2D(
+            [],
+            [],
+            marker="o",
+            color="white",
+            markeredgecolor="black",
+            markersize=7,
+            linestyle="none",
+            label="saddle (pivot)",
+        ),
+    ]
 
 
 def _flow_arrows(ax, d: np.ndarray, v: np.ndarray, color, xlim, ylim) -> list:
@@ -487,9 +540,22 @@ def _flow_arrows(ax, d: np.ndarray, v: np.ndarray, color, xlim, ylim) -> list:
         i = int(np.searchsorted(s, s[-1] / 2.0))
         i = min(max(i, 1), piece.size - 2)
         a, b = piece[i - 1], piece[i + 1]
-        out.append(ax.annotate("", xy=(d[b], v[b]), xytext=(d[a], v[a]), zorder=3,
-                               arrowprops={"arrowstyle": "-|>", "color": color, "lw": 0.0,
-                                           "mutation_scale": 11, "shrinkA": 0, "shrinkB": 0}))
+        out.append(
+            ax.annotate(
+                "",
+                xy=(d[b], v[b]),
+                xytext=(d[a], v[a]),
+                zorder=3,
+                arrowprops={
+                    "arrowstyle": "-|>",
+                    "color": color,
+                    "lw": 0.0,
+                    "mutation_scale": 11,
+                    "shrinkA": 0,
+                    "shrinkB": 0,
+                },
+            )
+        )
     return out
 
 
@@ -497,8 +563,19 @@ def _flow_arrows(ax, d: np.ndarray, v: np.ndarray, color, xlim, ylim) -> list:
 # Fig. 3: regions of one mode
 
 
-def plot_regions(p: WalkerParams, mu: float, mode, ax=None, *, xlim=(-0.4, 0.05), ylim=(0.0, 1.6),
-                 labels: bool = True, legend: bool = True, title=True, alpha: float = 1.0) -> RegionArtists:
+def plot_regions(
+    p: WalkerParams,
+    mu: float,
+    mode,
+    ax=None,
+    *,
+    xlim=(-0.4, 0.05),
+    ylim=(0.0, 1.6),
+    labels: bool = True,
+    legend: bool = True,
+    title=True,
+    alpha: float = 1.0,
+) -> RegionArtists:
     """Stable / recoverable / fall-prone regions of one contact mode and its lines B^rs, B^rf (paper Fig. 3).
 
     Green R^s (reaches C_s with u_r = 0), yellow R^r (needs the ankle, Proposition 1: u_max),
@@ -525,9 +602,18 @@ def plot_regions(p: WalkerParams, mu: float, mode, ax=None, *, xlim=(-0.4, 0.05)
                 # The recoverable band is narrow: its label runs along the lines (angle given in data
                 # space; transform_rotates_text turns it into the on-screen angle of the lines).
                 angle = math.degrees(math.atan(-float(analysis.omega(p, mode)))) if region is Region.RECOVERABLE else 0
-                texts[region] = ax.text(spot[0], spot[1], _region_label(mode, region), ha="center", va="center",
-                                        fontsize=12 if angle else 14, zorder=5, rotation=angle, rotation_mode="anchor",
-                                        transform_rotates_text=True)
+                texts[region] = ax.text(
+                    spot[0],
+                    spot[1],
+                    _region_label(mode, region),
+                    ha="center",
+                    va="center",
+                    fontsize=12 if angle else 14,
+                    zorder=5,
+                    rotation=angle,
+                    rotation_mode="anchor",
+                    transform_rotates_text=True,
+                )
     lines = {}
     for kind in ("rs", "rf"):
         line = _boundary(ax, p, mu, mode, kind, xlim, ylim)
@@ -535,8 +621,15 @@ def plot_regions(p: WalkerParams, mu: float, mode, ax=None, *, xlim=(-0.4, 0.05)
     _phase_axes(ax, xlim, ylim)
     leg = None
     if legend:
-        handles = [Patch(facecolor=REGION_COLORS[r], edgecolor="0.5", linewidth=0.5,
-                         label=_region_label(mode, r) + f" {_REGION_NAMES[r]}") for r in Region]
+        handles = [
+            Patch(
+                facecolor=REGION_COLORS[r],
+                edgecolor="0.5",
+                linewidth=0.5,
+                label=_region_label(mode, r) + f" {_REGION_NAMES[r]}",
+            )
+            for r in Region
+        ]
         leg = ax.legend(handles=handles + list(lines.values()), loc="upper right", fontsize=8, framealpha=0.9)
     where = "" if mode is Mode.STICK else rf", $\mu = {mu:g}$"
     _set_title(ax, title, f"Safe, recoverable and falling sets: {_MODE_NAMES[mode]}{where}")
@@ -551,8 +644,17 @@ def _blend(*colors) -> tuple:
     return tuple(np.mean([to_rgb(c) for c in colors], axis=0))
 
 
-def plot_nine_sets(p: WalkerParams, mu: float, ax=None, *, xlim=(-0.4, 0.05), ylim=(0.0, 1.6),
-                   fills: bool = True, legend: bool = True, title=True) -> NineSetArtists:
+def plot_nine_sets(
+    p: WalkerParams,
+    mu: float,
+    ax=None,
+    *,
+    xlim=(-0.4, 0.05),
+    ylim=(0.0, 1.6),
+    fills: bool = True,
+    legend: bool = True,
+    title=True,
+) -> NineSetArtists:
     """Both modes' boundary lines overlaid, their crossings P1..P4 and the sets S1..S9 (paper Fig. 4).
 
     S_k is the (normal, forward-slip) label pair of `analysis.NINE_SET_PAIRS` (MODEL.md 3.4), filled
@@ -570,8 +672,10 @@ def plot_nine_sets(p: WalkerParams, mu: float, ax=None, *, xlim=(-0.4, 0.05), yl
     view_area = (xlim[1] - xlim[0]) * (ylim[1] - ylim[0])
     fill_artists, set_labels, missing = {}, {}, []
     for s, (n_region, sl_region) in analysis.NINE_SET_PAIRS.items():
-        cons = [_region_constraint(p, Mode.STICK, mu, n_region),
-                _region_constraint(p, Mode.SLIP_FORWARD, mu, sl_region)]
+        cons = [
+            _region_constraint(p, Mode.STICK, mu, n_region),
+            _region_constraint(p, Mode.SLIP_FORWARD, mu, sl_region),
+        ]
         poly = _cell(xlim, ylim, cons)
         if fills and _area_centroid(poly)[0] > 0.0:
             color = _blend(REGION_COLORS[n_region], REGION_COLORS[sl_region])
@@ -584,9 +688,17 @@ def plot_nine_sets(p: WalkerParams, mu: float, ax=None, *, xlim=(-0.4, 0.05), yl
         if spot is None:
             missing.append(s)
             continue
-        set_labels[s] = ax.text(spot[0], spot[1], f"$S_{s}$", ha="center", va="center", fontsize=12, zorder=7,
-                                gid=f"S{s}", bbox={"boxstyle": "round,pad=0.15", "facecolor": "white",
-                                                   "edgecolor": "none", "alpha": 0.75})
+        set_labels[s] = ax.text(
+            spot[0],
+            spot[1],
+            f"$S_{s}$",
+            ha="center",
+            va="center",
+            fontsize=12,
+            zorder=7,
+            gid=f"S{s}",
+            bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "edgecolor": "none", "alpha": 0.75},
+        )
     lines = {}
     for mode in (Mode.STICK, Mode.SLIP_FORWARD):
         for kind in ("rs", "rf"):
@@ -602,8 +714,17 @@ def plot_nine_sets(p: WalkerParams, mu: float, ax=None, *, xlim=(-0.4, 0.05), yl
         if xlim[0] <= d <= xlim[1] and ylim[0] <= v <= ylim[1]:
             pair = [float(all_lines[key][0]) for key in slopes[name]]
             offset, ha, va = _label_offset(ax, pair, (d, v), center, xlim, ylim)
-            point_labels[name] = ax.annotate(f"$P_{name[1]}$", xy=(d, v), xytext=offset, textcoords="offset points",
-                                             ha=ha, va=va, fontsize=12, zorder=8, gid=name)
+            point_labels[name] = ax.annotate(
+                f"$P_{name[1]}$",
+                xy=(d, v),
+                xytext=offset,
+                textcoords="offset points",
+                ha=ha,
+                va=va,
+                fontsize=12,
+                zorder=8,
+                gid=name,
+            )
     _phase_axes(ax, xlim, ylim)
     leg = None
     if legend:
@@ -621,8 +742,10 @@ def _label_offset(ax, slopes, point, center, xlim, ylim, distance: float = 8.0):
     box = ax.get_position()
     w_in, h_in = ax.figure.get_size_inches()
     sx, sy = box.width * w_in / (xlim[1] - xlim[0]), box.height * h_in / (ylim[1] - ylim[0])
-    rays = sorted({math.atan2(s * sy, sx) % (2 * math.pi) for s in slopes}
-                  | {(math.atan2(s * sy, sx) + math.pi) % (2 * math.pi) for s in slopes})
+    rays = sorted(
+        {math.atan2(s * sy, sx) % (2 * math.pi) for s in slopes}
+        | {(math.atan2(s * sy, sx) + math.pi) % (2 * math.pi) for s in slopes}
+    )
     inward = math.atan2((center[1] - point[1]) * sy, (center[0] - point[0]) * sx) % (2 * math.pi)
     outward = (inward + math.pi) % (2 * math.pi)
     best = None
@@ -646,8 +769,18 @@ def _label_offset(ax, slopes, point, center, xlim, ylim, distance: float = 8.0):
 # Fig. 5: growth of the required step with the reaction delay; the progression difference
 
 
-def plot_step_growth(p: WalkerParams, mu: float, state=(-0.40, 0.50), ax=None, *, delays=None, u_pre=None,
-                     modes=(Mode.STICK, Mode.SLIP_FORWARD), legend: bool = True, title=True) -> StepGrowthArtists:
+def plot_step_growth(
+    p: WalkerParams,
+    mu: float,
+    state=(-0.40, 0.50),
+    ax=None,
+    *,
+    delays=None,
+    u_pre=None,
+    modes=(Mode.STICK, Mode.SLIP_FORWARD),
+    legend: bool = True,
+    title=True,
+) -> StepGrowthArtists:
     """Required recovery step x_st(t) [m] against the reaction delay t [s] (MODEL.md 3.7; paper IV.A.3, Fig. 5).
 
     x_st(t) = r1 u_pre + (x_st(0) - r1 u_pre) exp(omega t) from `analysis.step_after_delay`, for
@@ -671,15 +804,19 @@ def plot_step_growth(p: WalkerParams, mu: float, state=(-0.40, 0.50), ax=None, *
             x = np.asarray(analysis.step_after_delay(d0, v0, delays, p, mode, mu, u_r=u), dtype=float)
             u_text = "0" if u == 0.0 else (r"u_r^{\max}" if u == p.u_max else f"{u:g}" + r"\,\mathrm{m}")
             sub = "n" if mode is Mode.STICK else "s"
-            label = (f"{_MODE_NAMES[mode].split(' (')[0]}, $u_\\mathrm{{pre}} = {u_text}$ "
-                     f"($1/\\omega_\\mathrm{{{sub}}} = {1 / w:.3f}$ s)")
-            (line,) = ax.plot(delays, x, color=palette[mode], linestyle=dashes[j % len(dashes)], linewidth=2.0,
-                              label=label)
+            label = (
+                f"{_MODE_NAMES[mode].split(' (')[0]}, $u_\\mathrm{{pre}} = {u_text}$ "
+                f"($1/\\omega_\\mathrm{{{sub}}} = {1 / w:.3f}$ s)"
+            )
+            (line,) = ax.plot(
+                delays, x, color=palette[mode], linestyle=dashes[j % len(dashes)], linewidth=2.0, label=label
+            )
             curves[(mode, u)] = line
             if marked:
                 y = np.asarray(analysis.step_after_delay(d0, v0, np.array(marked), p, mode, mu, u_r=u), dtype=float)
-                (mk,) = ax.plot(marked, y, "o", color=palette[mode], markersize=5, markerfacecolor="white", zorder=4,
-                                clip_on=False)
+                (mk,) = ax.plot(
+                    marked, y, "o", color=palette[mode], markersize=5, markerfacecolor="white", zorder=4, clip_on=False
+                )
                 marks[(mode, u)] = mk
     ax.set_xlim(delays.min(), delays.max())
     ax.set_xlabel("reaction delay before the step $t$ [s]")
@@ -690,8 +827,9 @@ def plot_step_growth(p: WalkerParams, mu: float, state=(-0.40, 0.50), ax=None, *
     return StepGrowthArtists(ax, curves, marks, leg)
 
 
-def progression_difference(p: WalkerParams, mu: float, state, d_delta0: float, *, mode=Mode.SLIP_FORWARD,
-                           u_r0: float = 0.0, n: int = 400):
+def progression_difference(
+    p: WalkerParams, mu: float, state, d_delta0: float, *, mode=Mode.SLIP_FORWARD, u_r0: float = 0.0, n: int = 400
+):
     """Delta delta(delta_dot) = delta_{x0+Dx0} - delta_{x0} [m] between two manifolds (paper Fig. 5, MODEL.md 3.7).
 
     Both trajectories (from x0 = state and from x0 + (d_delta0, 0)) are computed in closed form
@@ -727,9 +865,18 @@ def progression_difference(p: WalkerParams, mu: float, state, d_delta0: float, *
     return vgrid, from_traj, formula
 
 
-def plot_progression_difference(p: WalkerParams, mu: float, state=(-0.35, 1.60), ax=None, *,
-                                d_delta0=(0.02, 0.04, 0.06), mode=Mode.SLIP_FORWARD, u_r0: float = 0.0,
-                                legend: bool = True, title=True) -> ProgressionArtists:
+def plot_progression_difference(
+    p: WalkerParams,
+    mu: float,
+    state=(-0.35, 1.60),
+    ax=None,
+    *,
+    d_delta0=(0.02, 0.04, 0.06),
+    mode=Mode.SLIP_FORWARD,
+    u_r0: float = 0.0,
+    legend: bool = True,
+    title=True,
+) -> ProgressionArtists:
     """Progression difference Delta delta [m] against delta_dot [m/s] for step lengths Delta delta_0 (paper Fig. 5).
 
     Delta delta = delta_{x0+Dx0} - delta_{x0} (the corrected sign, MODEL.md 3.7) from the two
@@ -749,15 +896,32 @@ def plot_progression_difference(p: WalkerParams, mu: float, state=(-0.35, 1.60),
         color = colors[j % len(colors)]
         (line,) = ax.plot(vgrid, traj, color=color, linewidth=2.0, label=rf"$\Delta\delta_0 = {dd0:g}$ m")
         every = max(1, len(vgrid) // 16)
-        (mk,) = ax.plot(vgrid[::every], form[::every], "o", color=color, markersize=4.5, markerfacecolor="white",
-                        linestyle="none", clip_on=False, zorder=4)
+        (mk,) = ax.plot(
+            vgrid[::every],
+            form[::every],
+            "o",
+            color=color,
+            markersize=4.5,
+            markerfacecolor="white",
+            linestyle="none",
+            clip_on=False,
+            zorder=4,
+        )
         ax.axhline(dd0, color=color, linewidth=0.8, linestyle=":")
         curves[dd0], formula[dd0] = line, mk
     handles = list(curves.values()) + [
         Line2D([], [], color="0.3", linewidth=2.0, label="from the closed-form trajectories"),
-        Line2D([], [], marker="o", color="0.3", markerfacecolor="white", linestyle="none",
-               label=r"paper's formula, sign corrected ($\delta_{x_0+\Delta x_0} - \delta_{x_0}$)"),
-        Line2D([], [], color="0.3", linestyle=":", linewidth=0.8, label=r"$\Delta\delta_0$ (step taken at $t = 0$)")]
+        Line2D(
+            [],
+            [],
+            marker="o",
+            color="0.3",
+            markerfacecolor="white",
+            linestyle="none",
+            label=r"paper's formula, sign corrected ($\delta_{x_0+\Delta x_0} - \delta_{x_0}$)",
+        ),
+        Line2D([], [], color="0.3", linestyle=":", linewidth=0.8, label=r"$\Delta\delta_0$ (step taken at $t = 0$)"),
+    ]
     ax.set_xlim(0.0, v0)
     ax.set_ylim(0.0, None)
     ax.set_xlabel(_DELTA_DOT_LABEL)
@@ -765,9 +929,16 @@ def plot_progression_difference(p: WalkerParams, mu: float, state=(-0.35, 1.60),
     ax.grid(True, color="0.9")
     leg = None
     if legend:
-        leg = ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8,
-                        frameon=False, title_fontsize=8,
-                        title=rf"$x_0 = ({d0:g}$ m, ${v0:g}$ m/s); time runs from right to left")
+        leg = ax.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.13),
+            ncol=2,
+            fontsize=8,
+            frameon=False,
+            title_fontsize=8,
+            title=rf"$x_0 = ({d0:g}$ m, ${v0:g}$ m/s); time runs from right to left",
+        )
     where = "" if mode is Mode.STICK else rf", $\mu = {mu:g}$"
     _set_title(ax, title, f"Distance between two manifolds ({_MODE_NAMES[mode]}{where})")
     return ProgressionArtists(ax, curves, formula, leg)
@@ -833,8 +1004,9 @@ def plot_run(result, axes=None, *, title=True) -> RunArtists:
     axes[1].set_ylabel(r"$\dot\delta$ [m/s]")
     (lines["x_f_dot"],) = axes[2].plot(t, x_f_dot, color="#6a1b9a", linewidth=1.4)
     axes[2].set_ylabel(r"$\dot x_f$ [m/s]")
-    (lines["u_r"],) = axes[3].plot(np.asarray(t_u), np.asarray(u)[0], color="#e65100", linewidth=1.4,
-                                   drawstyle="steps-post")
+    (lines["u_r"],) = axes[3].plot(
+        np.asarray(t_u), np.asarray(u)[0], color="#e65100", linewidth=1.4, drawstyle="steps-post"
+    )
     axes[3].set_ylabel(r"$u_r$ [m]")
     u_max = result.config.params.u_max
     axes[3].set_ylim(-1.25 * u_max if np.min(u) < 0 else -0.15 * u_max, 1.25 * u_max)
@@ -846,15 +1018,19 @@ def plot_run(result, axes=None, *, title=True) -> RunArtists:
     strips = {"region": {}, "contact_mode": {}}
     t_m, modes = result.logs["contact_mode"]
     t_r, regions = result.logs["region"]
-    for row, (key, times, values, enum, colors) in enumerate((
+    for row, (key, times, values, enum, colors) in enumerate(
+        (
             ("contact_mode", t_m, modes, Mode, {m: _MODE_COLORS[m] for m in Mode}),
-            ("region", t_r, regions, Region, REGION_COLORS))):
+            ("region", t_r, regions, Region, REGION_COLORS),
+        )
+    ):
         for value, spans in _intervals(np.asarray(times, dtype=float), np.asarray(values)[0].astype(int)).items():
             member = enum(value)
             # Edges in the face colour keep intervals shorter than a pixel (a 1 ms fall-prone
             # moment at slip onset) visible as hairlines; above the event lines.
-            coll = strip.broken_barh(spans, (row + 0.15, 0.7), facecolors=colors[member], edgecolors=colors[member],
-                                     linewidths=0.8, zorder=2)
+            coll = strip.broken_barh(
+                spans, (row + 0.15, 0.7), facecolors=colors[member], edgecolors=colors[member], linewidths=0.8, zorder=2
+            )
             strips[key][member] = coll
     strip.set_ylim(0.0, 2.0)
     strip.set_yticks([0.5, 1.5], ["contact\nmode", "region"])
@@ -882,25 +1058,37 @@ def plot_run(result, axes=None, *, title=True) -> RunArtists:
         first = events[group[0]]
         text = "\n".join(k.replace("_", " ") for k in kinds)
         color = _event_style(kinds[-1])[0] if len(kinds) == 1 else "0.15"
-        label = top.text(first["t"], 1.03, text, transform=trans, rotation=90, ha="center", va="bottom",
-                         fontsize=7.5, color=color)
+        label = top.text(
+            first["t"], 1.03, text, transform=trans, rotation=90, ha="center", va="bottom", fontsize=7.5, color=color
+        )
         for i in group:
             labels[i] = label
     for i, e in enumerate(events):
         color, _, style = _event_style(e["kind"])
-        vlines = tuple(ax.axvline(e["t"], color=color, linestyle=style, linewidth=1.0, zorder=1.5, gid=e["kind"])
-                       for ax in axes)
+        vlines = tuple(
+            ax.axvline(e["t"], color=color, linestyle=style, linewidth=1.0, zorder=1.5, gid=e["kind"]) for ax in axes
+        )
         marks.append(EventMark(i, e["kind"], e["t"], vlines, labels.get(i)))
     kinds_present = list(dict.fromkeys(e["kind"] for e in events))
-    event_handles = [Line2D([], [], color=_event_style(k)[0], linestyle=_event_style(k)[2], label=k.replace("_", " "))
-                     for k in kinds_present]
+    event_handles = [
+        Line2D([], [], color=_event_style(k)[0], linestyle=_event_style(k)[2], label=k.replace("_", " "))
+        for k in kinds_present
+    ]
     handles = event_handles + strip_handles
-    strip.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.5), ncol=min(len(handles), 5),
-                 fontsize=8, frameon=False)
+    strip.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.5),
+        ncol=min(len(handles), 5),
+        fontsize=8,
+        frameon=False,
+    )
     if title:
         fig = axes[0].figure
-        counts = ", ".join(_count(result.summary.get(key, 0), noun)
-                           for key, noun in (("steps", "step"), ("slips", "slip"), ("recovery_steps", "recovery step")))
+        counts = ", ".join(
+            _count(result.summary.get(key, 0), noun)
+            for key, noun in (("steps", "step"), ("slips", "slip"), ("recovery_steps", "recovery step"))
+        )
         text = title if isinstance(title, str) else f"{result.scenario}: {result.outcome} ({counts})"
         fig.suptitle(text)
     return RunArtists(axes, lines, strips, marks)
@@ -950,8 +1138,18 @@ def _pieces(result):
     return pieces
 
 
-def plot_run_phase(result, ax=None, *, mode=None, mu=None, xlim=None, ylim=None, reference: bool = True,
-                   legend: bool = True, title=True) -> PhaseArtists:
+def plot_run_phase(
+    result,
+    ax=None,
+    *,
+    mode=None,
+    mu=None,
+    xlim=None,
+    ylim=None,
+    reference: bool = True,
+    legend: bool = True,
+    title=True,
+) -> PhaseArtists:
     """The run's path in the delta-delta_dot plane over the regions of the slip-onset mode (paper Fig. 6 (b)-(f)).
 
     Background: `plot_regions` of `mode` at `mu` (default: the mode and friction just after the
@@ -978,19 +1176,20 @@ def plot_run_phase(result, ax=None, *, mode=None, mu=None, xlim=None, ylim=None,
         pad = 0.1 * max(hi - lo, 0.1)
         ylim = (min(lo - pad, 0.0) if lo < 0.25 * hi else lo - pad, hi + pad)
     xlim, ylim = _limits("xlim", xlim), _limits("ylim", ylim)
-    background = plot_regions(p, mu, mode, ax, xlim=xlim, ylim=ylim, labels=False, legend=False, title=False,
-                              alpha=0.85)
+    background = plot_regions(
+        p, mu, mode, ax, xlim=xlim, ylim=ylim, labels=False, legend=False, title=False, alpha=0.85
+    )
     ref = {}
     if reference and mode is not Mode.STICK:
         for kind in ("rs", "rf"):
-            ref[f"n_{kind}"] = _boundary(ax, p, mu, Mode.STICK, kind, xlim, ylim, linewidth=1.1, alpha=0.6,
-                                         zorder=2.5)
+            ref[f"n_{kind}"] = _boundary(ax, p, mu, Mode.STICK, kind, xlim, ylim, linewidth=1.1, alpha=0.6, zorder=2.5)
     path, seen = [], set()
     for piece_mode, d, v in pieces:
         label = f"path: {piece_mode.label}" if piece_mode not in seen else "_nolegend_"
         seen.add(piece_mode)
-        (line,) = ax.plot(d, v, color=_MODE_COLORS[piece_mode], linewidth=1.8, zorder=5, label=label,
-                          solid_capstyle="round")
+        (line,) = ax.plot(
+            d, v, color=_MODE_COLORS[piece_mode], linewidth=1.8, zorder=5, label=label, solid_capstyle="round"
+        )
         path.append(line)
     marks, kinds_seen = [], set()
     for i, e in enumerate(result.events):
@@ -998,20 +1197,49 @@ def plot_run_phase(result, ax=None, *, mode=None, mu=None, xlim=None, ylim=None,
         label = e["kind"].replace("_", " ") if e["kind"] not in kinds_seen else "_nolegend_"
         kinds_seen.add(e["kind"])
         size = 11 if marker == "*" else 6.5
-        (mk,) = ax.plot([e["delta"]], [e["delta_dot"]], marker, color=color, markersize=size, markeredgecolor="white",
-                        markeredgewidth=0.6, zorder=7, linestyle="none", label=label, gid=e["kind"])
+        (mk,) = ax.plot(
+            [e["delta"]],
+            [e["delta_dot"]],
+            marker,
+            color=color,
+            markersize=size,
+            markeredgecolor="white",
+            markeredgewidth=0.6,
+            zorder=7,
+            linestyle="none",
+            label=label,
+            gid=e["kind"],
+        )
         jump = None
         after = e["after"]
         if e["kind"] in _STEP_KINDS or abs(after["delta"] - e["delta"]) > 1e-9:
-            jump = ax.annotate("", xy=(after["delta"], after["delta_dot"]), xytext=(e["delta"], e["delta_dot"]),
-                               zorder=6, arrowprops={"arrowstyle": "-|>", "color": color, "linestyle": "--",
-                                                     "linewidth": 1.1, "shrinkA": 3, "shrinkB": 0,
-                                                     "mutation_scale": 12})
+            jump = ax.annotate(
+                "",
+                xy=(after["delta"], after["delta_dot"]),
+                xytext=(e["delta"], e["delta_dot"]),
+                zorder=6,
+                arrowprops={
+                    "arrowstyle": "-|>",
+                    "color": color,
+                    "linestyle": "--",
+                    "linewidth": 1.1,
+                    "shrinkA": 3,
+                    "shrinkB": 0,
+                    "mutation_scale": 12,
+                },
+            )
         marks.append(EventMark(i, e["kind"], e["t"], marker=mk, jump=jump))
     if legend:
-        fill_handles = [Patch(facecolor=REGION_COLORS[r], edgecolor="0.5", linewidth=0.5,
-                              label=_region_label(mode, r) + f" {_REGION_NAMES[r]}") for r in Region
-                        if r in background.fills]
+        fill_handles = [
+            Patch(
+                facecolor=REGION_COLORS[r],
+                edgecolor="0.5",
+                linewidth=0.5,
+                label=_region_label(mode, r) + f" {_REGION_NAMES[r]}",
+            )
+            for r in Region
+            if r in background.fills
+        ]
         handles = fill_handles + list(background.lines.values()) + list(ref.values())
         handles += [h for h in path + [m.marker for m in marks] if not h.get_label().startswith("_")]
         ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
@@ -1059,15 +1287,23 @@ def write_paper_figures(out_dir, p: WalkerParams | None = None, mu: float = 0.15
     fig = Figure(figsize=(6.4, 9.0), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
     plot_regions(p, mu, Mode.STICK, top, title="Safe, recoverable and falling sets for the non-slip case")
-    plot_regions(p, mu, Mode.SLIP_FORWARD, bottom,
-                 title=rf"Safe, recoverable and falling sets for the slip case, $\mu = {mu:g}$")
+    plot_regions(
+        p, mu, Mode.SLIP_FORWARD, bottom, title=rf"Safe, recoverable and falling sets for the slip case, $\mu = {mu:g}$"
+    )
     top.set_xlabel("")
     paths.append(_save(fig, out / PAPER_FIGURES[1], dpi))
 
     fig = Figure(figsize=(6.4, 4.8), layout="constrained")
     ax = fig.add_subplot()
-    plot_regions(p, mu, Mode.SLIP_BACKWARD, ax, xlim=(-0.4, 0.4), ylim=(-1.6, 1.6),
-                 title=rf"Backward slip (not in the paper), $\mu = {mu:g}$")
+    plot_regions(
+        p,
+        mu,
+        Mode.SLIP_BACKWARD,
+        ax,
+        xlim=(-0.4, 0.4),
+        ylim=(-1.6, 1.6),
+        title=rf"Backward slip (not in the paper), $\mu = {mu:g}$",
+    )
     paths.append(_save(fig, out / PAPER_FIGURES[2], dpi))
 
     fig = Figure(figsize=(6.4, 5.6), layout="constrained")

@@ -27,6 +27,7 @@ class RecoveryPolicy:
     step_margin: float = 0.02  # added to the minimal recovery step [m], >= 0
     reaction_delay: float = 0.0  # from detecting fall-prone to the recovery step's touchdown [s], >= 0
     max_step_length: float = math.inf  # longest recovery step |x_st| [m], > 0
+    min_step_interval: float = 0.25  # a new swing takes time: recovery steps at least this far apart [s], >= 0
     steps_enabled: bool = True  # False: never take a recovery step (ankle only)
 
     def __post_init__(self):
@@ -44,6 +45,7 @@ class RecoveryPolicy:
         object.__setattr__(self, "hysteresis", require_nonnegative("hysteresis", self.hysteresis))
         object.__setattr__(self, "step_margin", require_nonnegative("step_margin", self.step_margin))
         object.__setattr__(self, "reaction_delay", require_nonnegative("reaction_delay", self.reaction_delay))
+        object.__setattr__(self, "min_step_interval", require_nonnegative("min_step_interval", self.min_step_interval))
         if self.max_step_length != math.inf:
             object.__setattr__(self, "max_step_length", require_positive("max_step_length", self.max_step_length))
         if not isinstance(self.steps_enabled, bool):
@@ -55,6 +57,7 @@ class Memory(NamedTuple):
 
     ankle_active: bool = False  # bang-bang u_max is on
     fall_prone_since: float = math.nan  # [s] when the state became fall-prone; NaN while it is not
+    last_step_at: float = -math.inf  # [s] of the last recovery step
 
 
 class Decision(NamedTuple):
@@ -79,7 +82,8 @@ def decide(
     stable: the tracking law (14)/(15) toward policy.desired_state, used only when it reaches
     the target, clipped to u_max (else u_r = 0); recoverable: bang-bang u_max with hysteresis;
     fall-prone: u_max and, after the reaction delay, a recovery step at the placement of
-    MODEL.md 3.6 plus the margin.
+    MODEL.md 3.6 plus the margin; a state still fall-prone after a (clipped) step gets its next
+    step no sooner than policy.min_step_interval later.
     """
     mu = terrain.mu_at(x.x_f)
     delta, delta_dot = x.delta, x.delta_dot
@@ -89,18 +93,19 @@ def decide(
     if not active and region is Region.STABLE and policy.desired_state is not None:
         u_r = _tracking(policy.desired_state, delta, delta_dot, p, mode, mu)
 
-    since = memory.fall_prone_since
+    since, last_step = memory.fall_prone_since, memory.last_step_at
     step = NO_STEP
     if region is Region.FALL_PRONE and policy.steps_enabled:
         if math.isnan(since):
             since = t
         # A tiny tolerance: ticks are floating-point multiples of the period.
-        if t >= since + policy.reaction_delay - 1e-9:
-            landing = recovery_landing(policy, p, terrain, step_model, x, mode, u_r)
-            step = StepRequest(1.0, landing)
+        reacted = t >= since + policy.reaction_delay - 1e-9
+        if reacted and t >= last_step + policy.min_step_interval - 1e-9:
+            step = StepRequest(1.0, recovery_landing(policy, p, terrain, step_model, x, mode, u_r))
+            last_step = t
     else:
         since = math.nan
-    return Decision(u_r, step, region, Memory(active, since))
+    return Decision(u_r, step, region, Memory(active, since, last_step))
 
 
 def _tracking(desired, delta, delta_dot, p, mode, mu) -> float:

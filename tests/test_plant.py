@@ -296,13 +296,6 @@ def test_set_state_rejects_unknown_mode():
         dut.set_state(dut.CreateDefaultContext(), x_c=0.0, x_c_dot=0.0, x_f=0.0, mode="hover")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: set_state accepts a foot at rest labelled slip-forward although the friction cone holds it; "
-    "the plant then applies forward-slip friction to a foot that accelerates backward (x_f_dot ~ -0.1 m/s in "
-    "SLIP_FORWARD mode) until the next control sample ends the 'slip' (_sliding_backwards_into_rest needs "
-    "x_f_dot < 0, the slip_end witness needs x_f_dot > 0 first).",
-)
 def test_set_state_rejects_a_slip_label_the_friction_cone_contradicts():
     """A foot at rest labelled slip-forward inside the cone (it sticks, MODEL.md 1) is inconsistent: ValueError."""
     dut = TwoMassLipmPlant(terrain=Terrain(mu=0.8))

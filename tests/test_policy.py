@@ -67,17 +67,20 @@ def test_decide_by_region():
         assert (d.step.now > 0.5) == (region is Region.FALL_PRONE)
 
 
-def test_reaction_delay_counts_from_detection():
-    """With a delay, the step is requested first at detection + delay; the memory keeps the time."""
-    terrain, policy = Terrain(mu=0.1), RecoveryPolicy(reaction_delay=0.05)
-    x = WalkerState(0.0, 1.1, 0.3, 0.1)
-    memory = Memory()
-    for k in range(60):
+def test_reaction_delay_counts_from_detection_and_steps_are_spaced():
+    """With a delay, the step is requested first at detection + delay; a state still fall-prone
+    gets its next step only min_step_interval later; the memory keeps both times."""
+    terrain, policy = Terrain(mu=0.1), RecoveryPolicy(reaction_delay=0.05, min_step_interval=0.1)
+    x = WalkerState(0.0, 1.1, 0.3, 0.1)  # held fall-prone: the step is never applied here
+    memory, steps = Memory(), []
+    for k in range(200):
         t = k * 1e-3
         d = decide(policy, P, terrain, "paper", x, Mode.SLIP_FORWARD, t, memory)
-        assert (d.step.now > 0.5) == (t >= 0.05 - 1e-12), t
+        if d.step.now > 0.5:
+            steps.append(t)
         memory = d.memory
-    assert memory.fall_prone_since == 0.0 and memory.ankle_active
+    np.testing.assert_allclose(steps, [0.05, 0.15], atol=1e-12)
+    assert memory.fall_prone_since == 0.0 and memory.ankle_active and memory.last_step_at == steps[-1]
 
 
 def test_tracking_law_is_used_only_when_it_reaches_and_is_clipped():

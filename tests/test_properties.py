@@ -70,7 +70,7 @@ def test_recovery_step_plus_margin_lands_safe(p, mode, mu, d, v, eps, target):
         assert region is not Region.FALL_PRONE
 
 
-@given(params, modes, st.floats(0.01, 1.0), deltas, speeds, st.floats(0.0, 2.0), st.floats(-0.2, 0.2))
+@given(params, modes, st.floats(0.01, 1.0), deltas, speeds, st.floats(0.01, 2.0), st.floats(-0.2, 0.2))
 @settings(deadline=None)
 def test_drake_plant_derivatives_equal_the_closed_forms(p, mode, mu, d, v, v_f, u_r):
     """TwoMassLipmPlant's derivatives equal analysis.com_acceleration / foot_acceleration."""

@@ -386,12 +386,6 @@ def test_reaction_delay_in_closed_loop_steps_at_the_first_tick_past_it():
     assert analysis.classify(after.delta, after.delta_dot, P, events[0].mode_after, 0.8) is Region.STABLE
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: policy.decide requests a recovery step at EVERY control tick while the state stays fall-prone "
-    "(fall_prone_since is kept, so the reaction delay is not re-armed), so a step clipped to max_step_length is "
-    "followed by another one 1 ms later: 0.2 + 0.2 + 0.12 m in 2 ms here, and max_step_length bounds nothing.",
-)
 def test_max_step_length_bounds_the_recovery_in_closed_loop():
     """A stick state needing a 0.52 m step, with max_step_length 0.2 m: one step of at most 0.2 m within
     20 ms, not a 0.2 m step every millisecond until the foot has moved the whole way."""

@@ -29,7 +29,7 @@ class RecoveryController(LeafSystem):
         - region
 
     The decision is `policy.decide` on the current input; its memory (bang-bang on/off, when
-    the state became fall-prone) is discrete state, updated at each control sample (or at each
+    the state became fall-prone, the last recovery step) is discrete state, updated at each control sample (or at each
     integration step when ``control_period`` is None) from the same pre-update Context that the
     plant samples the outputs from, so the plant and the memory see one decision. The outputs
     are direct feedthrough; the plant holds them between samples (zero-order hold), which is why
@@ -52,7 +52,7 @@ class RecoveryController(LeafSystem):
         self.policy = policy if policy is not None else RecoveryPolicy()
         self.control_period = None if control_period is None else require_positive("control_period", control_period)
 
-        self._memory = self.DeclareDiscreteState([0.0, math.nan])  # Memory(ankle_active, fall_prone_since)
+        self._memory = self.DeclareDiscreteState([0.0, math.nan, -math.inf])  # a policy.Memory
         self._state_in = self.DeclareVectorInputPort("state", 4)
         self._mode_in = self.DeclareVectorInputPort("contact_mode", 1)
         # One decision per Context, shared by the three outputs and the memory update.
@@ -76,7 +76,7 @@ class RecoveryController(LeafSystem):
     def _calc_decision(self, context, value):
         x = WalkerState(*self._state_in.Eval(context).tolist())
         mode = Mode(int(self._mode_in.Eval(context)[0]))
-        active, since = context.get_discrete_state(self._memory).get_value().tolist()
+        active, since, last_step = context.get_discrete_state(self._memory).get_value().tolist()
         value.set_value(
             decide(
                 self.policy,
@@ -86,11 +86,11 @@ class RecoveryController(LeafSystem):
                 x,
                 mode,
                 context.get_time(),
-                Memory(active > 0.5, since),
+                Memory(active > 0.5, since, last_step),
             )
         )
 
     def _remember(self, context, state):
         memory = self.decision(context).memory
-        vector = [float(memory.ankle_active), memory.fall_prone_since]
+        vector = [float(memory.ankle_active), memory.fall_prone_since, memory.last_step_at]
         state.get_mutable_discrete_state(self._memory).SetFromVector(vector)

@@ -69,7 +69,9 @@ class TwoMassLipmPlant(LeafSystem):
     cone, so a slip caused by an input jump or by a step landing outside the cone starts at that
     very instant (a witness function cannot see an input jump; DRAKE_NOTES 0.3, pattern V4).
     With ``control_period=None`` the input acts continuously and the same checks run at the
-    start of every integration step.
+    start of every integration step; an input that jumps in another system's *discrete* update
+    (a ZeroOrderHold) is then seen one integration step late, since unrestricted updates run
+    first at an instant. Feed-through controllers, like RecoveryController, are not affected.
 
     Witness functions (created once, chosen by the stored mode):
     - slip_onset (sticking): r1 mu(x_f) z_c - |delta + r1 u_r|; triggers when it reaches 0.
@@ -212,6 +214,11 @@ class TwoMassLipmPlant(LeafSystem):
             or (mode is Mode.SLIP_BACKWARD and x.x_f_dot > 0.0)
         ):
             raise ValueError(f"mode {mode.label} is inconsistent with x_f_dot = {x.x_f_dot}")
+        at_rest = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
+        if x.x_f_dot == 0.0 and mode is not Mode.STICK and at_rest is not mode:
+            raise ValueError(
+                f"mode {mode.label} is inconsistent with a foot at rest that the friction cone says is {at_rest.label}"
+            )
         context.SetContinuousState(list(x))
         context.SetDiscreteState(self._mode, [float(mode)])
         context.SetDiscreteState(self._held_u, [u])
@@ -275,12 +282,25 @@ class TwoMassLipmPlant(LeafSystem):
     def _record(self, t, kind, before, mode_before, after, mode_after) -> EventRecord:
         return EventRecord(t, kind, before, mode_before, after, mode_after, self.terrain.mu_at(after.x_f))
 
-    def _commit(self, context, state, x: WalkerState, mode: Mode, records: list) -> None:
+    # Handlers read the state being written, not the Context: when several of this system's
+    # events fire at one instant (a witness at a control sample), Drake passes them the same
+    # `state` in turn, so each one composes on the previous one's result.
+
+    def _read(self, state) -> tuple[WalkerState, Mode, float]:
+        x = WalkerState._make(state.get_continuous_state().get_vector().CopyToVector().tolist())
+        discrete = state.get_discrete_state()
+        mode = _MODES[int(discrete.get_vector(self._mode).GetAtIndex(0))]
+        return x, mode, discrete.get_vector(self._held_u).GetAtIndex(0)
+
+    def _write(self, state, x: WalkerState, mode: Mode, records: list) -> None:
         state.get_mutable_continuous_state().SetFromVector(list(x))
         state.get_mutable_discrete_state(self._mode).SetAtIndex(0, float(mode))
         if records:
-            log = context.get_abstract_state(self._log).get_value()
+            log = state.get_abstract_state(self._log).get_value()
             state.get_mutable_abstract_state(self._log).set_value(log.appended(*records))
+
+    def _u_for_event(self, context, held: float) -> float:
+        return held if self.control_period else self._commanded_u(context)
 
     def _check_cone(self, t, x: WalkerState, mode: Mode, u: float, records: list) -> Mode:
         """A resting foot outside the friction cone starts to slide now."""
@@ -298,56 +318,65 @@ class TwoMassLipmPlant(LeafSystem):
         return x_new, self._check_cone(t, x_new, mode_new, u, records)
 
     def _on_slip_onset(self, context, event, state):
-        x, u = self._state(context), self._applied_u(context)
-        mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
-        if mode is Mode.STICK:  # localized a hair before the edge: slide the way it is heading
-            mode = slip_direction(x, u, self.params)
-        record = self._record(context.get_time(), EventKind.SLIP_ONSET, x, Mode.STICK, x, mode)
-        self._commit(context, state, x, mode, [record])
+        x, mode, held = self._read(state)
+        if mode is not Mode.STICK:  # an earlier event at this instant already changed the mode
+            return
+        u = self._u_for_event(context, held)
+        new_mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
+        if new_mode is Mode.STICK:  # localized a hair before the edge: slide the way it is heading
+            new_mode = slip_direction(x, u, self.params)
+        self._write(state, x, new_mode, [self._record(context.get_time(), EventKind.SLIP_ONSET, x, mode, x, new_mode)])
 
     def _on_slip_end(self, context, event, state):
-        x, mode = self._state(context), self._mode_of(context)
-        x_new, mode_new = slip_end_reset(x, self._applied_u(context), self.params, self.terrain.mu_at(x.x_f))
-        record = self._record(context.get_time(), EventKind.SLIP_END, x, mode, x_new, mode_new)
-        self._commit(context, state, x_new, mode_new, [record])
+        x, mode, held = self._read(state)
+        if mode is Mode.STICK:
+            return
+        u = self._u_for_event(context, held)
+        x_new, mode_new = slip_end_reset(x, u, self.params, self.terrain.mu_at(x.x_f))
+        self._write(
+            state, x_new, mode_new, [self._record(context.get_time(), EventKind.SLIP_END, x, mode, x_new, mode_new)]
+        )
 
     def _on_touchdown(self, context, event, state):
+        if not self._landing_in.HasValue(context):
+            raise ValueError("TwoMassLipmPlant: step_trigger is connected but step_landing is not")
+        x, mode, held = self._read(state)
         records = []
+        landing = float(self._landing_in.Eval(context)[0])
         x, mode = self._step(
-            context.get_time(),
-            self._state(context),
-            self._mode_of(context),
-            float(self._landing_in.Eval(context)[0]),
-            EventKind.HEEL_STRIKE,
-            self._applied_u(context),
-            records,
+            context.get_time(), x, mode, landing, EventKind.HEEL_STRIKE, self._u_for_event(context, held), records
         )
-        self._commit(context, state, x, mode, records)
+        self._write(state, x, mode, records)
 
     def _on_sample(self, context, state):
         t = context.get_time()
         u = self._commanded_u(context)
         if self.control_period:
             state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
-        x, mode = self._state(context), self._mode_of(context)
+        x, mode, _ = self._read(state)
         records = []
         request = self._step_request(context)
         if request is not None and request.now > 0.5:
             x, mode = self._step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u, records)
-        elif mode is not Mode.STICK and _sliding_backwards_into_rest(x, mode):
-            # The slip-end witness needs a positive foot speed first; a slide that stopped right
-            # at its onset never gave it one.
+        elif mode is not Mode.STICK and self._slide_is_over(x, mode, u):
             x_new, mode_new = slip_end_reset(x, u, self.params, self.terrain.mu_at(x.x_f))
             records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, mode_new))
             x, mode = x_new, mode_new
         mode = self._check_cone(t, x, mode, u, records)
         if records:
-            self._commit(context, state, x, mode, records)
+            self._write(state, x, mode, records)
+
+    def _slide_is_over(self, x: WalkerState, mode: Mode, u: float) -> bool:
+        """A 'slide' against its mode's direction, or at rest and pushed against it, has ended.
+
+        The slip-end witness needs a foot speed of the right sign first; a slide that stops right
+        at its onset (or a slip set on a resting foot) never gives it one.
+        """
+        sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
+        if sign * x.x_f_dot < 0.0:
+            return True
+        acc = analysis.foot_acceleration(x.delta, u, self.params, mode, self.terrain.mu_at(x.x_f))
+        return x.x_f_dot == 0.0 and sign * acc < 0.0
 
 
 _MODES = tuple(Mode)
-
-
-def _sliding_backwards_into_rest(x: WalkerState, mode: Mode) -> bool:
-    """A foot 'sliding' against its mode's direction: its slip is over."""
-    return x.x_f_dot < 0.0 if mode is Mode.SLIP_FORWARD else x.x_f_dot > 0.0
