@@ -239,7 +239,8 @@ def classify(delta, delta_dot, p: WalkerParams, mode, mu):
         return _classify_blocked(d, v, float(w), float(k), p.r1 * p.u_max)
     d = require_finite_array("delta", d)
     v = require_finite_array("delta_dot", v)
-    return region_from_margin(d + v / w + k, p)
+    with np.errstate(over="ignore"):  # a huge finite state overflows to a margin of +-inf: still its sign
+        return region_from_margin(d + v / w + k, p)
 
 
 def _classify_blocked(d: np.ndarray, v: np.ndarray, w: float, k: float, a: float) -> np.ndarray:
