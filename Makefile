@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= drake_slip_out
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench readme-images clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,9 @@ lint: $(BIN)/.installed
 
 bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/run_all.py
+
+readme-images: $(BIN)/.installed
+	$(BIN)/python examples/readme_images.py --out docs
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache

@@ -69,3 +69,14 @@ def test_interactive_example_uses_the_slider_values(capsys):
     steps = interactive.rerun("paper-example", 0.10, 0.05, meshcat, 2.0, 100.0)
     assert stable.summary["slips"] >= 1 and stable.summary["recovery_steps"] == 0
     assert steps.summary["recovery_steps"] == 1
+
+
+def test_readme_images_are_made_by_the_project(tmp_path):
+    """examples/readme_images.py writes the replay frame and the Fig. 4 reproduction."""
+    from binaries import require_binary
+
+    require_binary("chromium", "chromium")
+    script = _load("examples/readme_images.py")
+    assert script.main(["--out", str(tmp_path), "--duration", "1.5"]) == 0
+    for name in ("replay.png", "fig4_nine_sets.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
