@@ -80,3 +80,15 @@ def test_readme_images_are_made_by_the_project(tmp_path):
     assert script.main(["--out", str(tmp_path), "--duration", "1.5"]) == 0
     for name in ("replay.png", "fig4_nine_sets.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_figure_reproduction_example_writes_figs_2_to_6(tmp_path):
+    """examples/reproduce_figures.py writes every paper figure and the Fig. 6-like run panel."""
+    from drake_slip import plots
+
+    script = _load("examples/reproduce_figures.py")
+    assert script.main(["--out", str(tmp_path), "--short"]) == 0
+    for name in plots.PAPER_FIGURES:
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    for name in plots.RUN_FIGURES:
+        assert (tmp_path / "fig6_paper_example" / name).read_bytes()[:4] == b"\x89PNG"
