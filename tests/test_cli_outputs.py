@@ -1,6 +1,7 @@
 """The output-writing commands: simulate, figures, diagram (in-process, through cli.main)."""
 
 import json
+from pathlib import Path
 
 import pytest
 from binaries import require_binary
@@ -75,3 +76,39 @@ def test_diagram_renders_every_configuration(tmp_path):
     assert "PeriodicGait" not in (tmp_path / "standing_slip.svg").read_text()
     assert main(["diagram", "--out", str(tmp_path / "one.svg"), "--configuration", "standing_slip"]) == 0
     assert main(["diagram", "--out", str(tmp_path / "x.svg"), "--configuration", "nope"]) == 2
+
+
+def test_simulate_meshcat_serves_live_on_localhost_until_interrupted(tmp_path):
+    """`simulate --meshcat` prints its localhost URL, serves the scene there after the run, and
+    stops on Ctrl-C (SIGINT) with one line."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    command = [shutil.which("drake-slip") or str(Path(sys.executable).parent / "drake-slip")]
+    out = tmp_path / "live"
+    proc = subprocess.Popen(
+        [*command, "simulate", "--meshcat", "--duration", "0.5", "--realtime-rate", "5", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        url = None
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if line.startswith("serving the replay at "):
+                url = line.split()[4]
+                break
+        assert url is not None and url.startswith("http://localhost:"), url
+        page = urllib.request.urlopen(url, timeout=10).read().decode(errors="replace")
+        assert "meshcat" in page.lower()
+        assert (out / "replay.html").exists()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+        assert proc.stderr.read().strip().splitlines()[-1] == "drake-slip: interrupted"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
