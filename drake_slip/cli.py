@@ -79,6 +79,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--step-margin", type=_finite, default=0.0, help="margin added to the recovery step [m]")
     c.add_argument("--delay", type=_finite, default=0.0, help="reaction delay before a step [s]")
     c.add_argument("--max-step", type=_finite, default=math.inf, help="longest possible step [m] (default: none)")
+    c.add_argument(
+        "--foot-velocity",
+        type=_finite,
+        default=None,
+        help="x_f_dot [m/s] of a sliding foot: also say whether the slip-mode verdict holds once the slip can end",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     _add_params(c)
     c.set_defaults(run=_classify)
@@ -185,6 +191,8 @@ def _classify(args) -> int:
         raise UsageError(f"--delay must be >= 0 [s], got {args.delay}")
     if args.max_step < 0:
         raise UsageError(f"--max-step must be >= 0 [m], got {args.max_step}")
+    if args.foot_velocity is not None and args.foot_velocity == 0:
+        raise UsageError("--foot-velocity must be nonzero [m/s]: a foot at rest is not slipping")
     report = classify_report(
         args.delta,
         args.delta_dot,
@@ -195,6 +203,20 @@ def _classify(args) -> int:
         delay=args.delay,
         max_step=args.max_step,
     )
+    if args.foot_velocity is not None:
+        from drake_slip.verdict import min_foot_speed, slip_verdict
+
+        p, v = _params(args), args.foot_velocity
+        verdict = slip_verdict(args.delta, args.delta_dot, v, p, args.mu)
+        report["slip_verdict"] = {
+            "foot_velocity": v,
+            "mode": verdict.mode.label,
+            "slip_region": verdict.slip_region.label,
+            "hybrid_region": verdict.hybrid_region.label,
+            "holds": verdict.holds,
+            "slip_end_time": verdict.slip_end_time,
+            "min_foot_speed": min_foot_speed(args.delta, args.delta_dot, p, args.mu, direction=v),
+        }
     if args.json:
         print(json.dumps(_json_number(report), indent=2, allow_nan=False))
         return 0
@@ -212,6 +234,13 @@ def _classify(args) -> int:
         f"one step        {'recovers' if report['one_step_recoverable'] else 'does not recover'}"
         f" (max step {args.max_step} m); latest step at t = {report['latest_step_time']:.4f} s",
     ]
+    if "slip_verdict" in report:
+        sv = report["slip_verdict"]
+        lines.append(
+            f"slip verdict    {sv['slip_region']} assuming the slip persists; with the foot at {sv['foot_velocity']} m/s "
+            f"the slide stops after {sv['slip_end_time']:.4f} s and the hybrid outcome is {sv['hybrid_region']}: "
+            f"{'holds' if sv['holds'] else 'does NOT hold'} (holds from |x_f_dot| >= {sv['min_foot_speed']:.4f} m/s)"
+        )
     print("\n".join(lines))
     return 0
 

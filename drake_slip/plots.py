@@ -1331,3 +1331,41 @@ def write_run_figures(result, out_dir, *, dpi: float = 150) -> list[Path]:
     plot_run_phase(result, fig.add_subplot())
     paths.append(_save(fig, out / RUN_FIGURES[1], dpi))
     return paths
+
+
+class SlipVerdictArtists(NamedTuple):
+    ax: object
+    mesh: object  # QuadMesh: 1 where the slip-mode verdict holds, 0 where the hybrid outcome differs
+    lines: dict  # boundary lines of the forward-slip mode, keyed like analysis.boundary_lines
+    legend: object
+
+
+def plot_slip_verdict(p: WalkerParams, mu: float, foot_speed: float, ax=None, *, xlim=(-0.35, 0.05),
+                      ylim=(-0.3, 1.2), n=25, legend=True, title=True) -> SlipVerdictArtists:  # fmt: skip
+    """Where the forward-slip verdict holds for a foot sliding at foot_speed [m/s] (MODEL.md 1 caveat):
+    grey where the slip-mode label equals the hybrid model's outcome, red where the slip ends too
+    soon and the label is wrong; the forward-slip boundary lines drawn over it. Costs n^2 hybrid runs."""
+    from matplotlib.patches import Patch
+
+    from drake_slip.verdict import verdict_grid
+
+    p, mu = _params(p), _mu(mu)
+    ax = ax if ax is not None else _new_axes()
+    d, v, slip, hybrid = verdict_grid(p, mu, foot_speed, xlim=xlim, ylim=ylim, n=n)
+    holds = (slip == hybrid).astype(float)
+    mesh = ax.pcolormesh(d, v, holds, cmap=_verdict_cmap(), vmin=0.0, vmax=1.0, shading="nearest", zorder=0)
+    lines = {f"sl_{kind}": _boundary(ax, p, mu, Mode.SLIP_FORWARD, kind, xlim, ylim) for kind in ("rs", "rf")}
+    _phase_axes(ax, xlim, ylim)
+    leg = None
+    if legend:
+        patches = [Patch(color="#d9d9d9", label="slip-mode verdict holds"),
+                   Patch(color="#e57373", label="the slip ends: verdict wrong")]  # fmt: skip
+        leg = ax.legend(handles=[*patches, *lines.values()], loc="upper right", fontsize=8, framealpha=0.9)
+    _set_title(ax, title, rf"Forward slip at $\dot x_f = {foot_speed:g}$ m/s, $\mu = {mu:g}$")
+    return SlipVerdictArtists(ax, mesh, lines, leg)
+
+
+def _verdict_cmap():
+    from matplotlib.colors import ListedColormap
+
+    return ListedColormap(["#e57373", "#d9d9d9"])
