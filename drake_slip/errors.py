@@ -3,3 +3,6 @@
 
 class SimulationError(RuntimeError):
     """A simulation that cannot go on meaningfully, e.g. chattering between contact modes."""
+
+
+CHATTERING = "event chattering"  # how a chattering run's termination message starts

@@ -1,0 +1,600 @@
+"""The exact hybrid engine: the Drake diagram's semantics in closed form, with no numerical integration.
+
+`run_exact(config)` returns the same `SimulationResult` as `scenarios.run_scenario(config)` (events,
+summary, outcome, JSON), computed without Drake. Between control ticks the contact mode, the held
+CoP offset u and the friction coefficient under the foot are constant, so the state follows the
+closed form of `analysis.state_trajectory` (MODEL.md 2) exactly, and every guard of the plant is
+solved for its crossing time:
+
+- slip onset (sticking): |delta + r1 u| reaches r1 mu z_c, a quadratic in exp(omega_n t);
+- touchdown (with a gait): delta rises through the gait's half step, a quadratic in exp(omega t);
+- fall: |delta| exceeds `config.max_reach`, a quadratic in exp(omega t);
+- slip end (sliding): x_f_dot reaches 0, bracketed between the zeros of the foot acceleration
+  (where delta reaches a level, again a quadratic) and bisected on the closed form;
+- a sliding foot crossing a friction-patch edge: x_f is monotone between the zeros of x_f_dot, so
+  the crossing is bisected too; mu changes there (the Drake plant evaluates mu(x_f) on the fly).
+
+Every decision and reset is the project's own pure function, called as the Drake systems call it:
+`policy.decide` at each tick, `hybrid.saturate`, `hybrid.step_reset`, `hybrid.slip_end_reset`,
+`hybrid.slip_direction`, `analysis.mode_at_rest`, `walking.regulating_landing`. The tick logic is
+the plant's `_on_sample` (all updates at one instant see the pre-update state, DRAKE_NOTES 2) and
+the witness handlers are `_on_slip_onset`, `_on_slip_end` and `_on_touchdown`; their few lines of
+glue (`_check_cone`, `_step`, `_slide_is_over`) are methods of the Drake LeafSystem, so they are
+repeated here line for line, as is `result.build_result` (`result_from_records`).
+
+Timing conventions, chosen to match the Drake diagram:
+
+- Ticks at t_k = k * control_period for t_k < duration (Drake leaves the tick at the final time
+  pending). The controller, when there is one, decides at every tick.
+- Witness directions as Drake's: slip onset when the cone margin goes from > 0 to <= 0, slip end
+  when +-x_f_dot goes from > 0 to <= 0 (a slide that starts at rest and turns the wrong way is
+  ended by the next tick's check, `_slide_is_over`, as in the plant), touchdown when
+  delta - trigger goes from < 0 to >= 0.
+- A witness event less than `TIE` before a tick is handled just after that tick: Drake localizes
+  witnesses a little late (its isolation window is 0.01 x accuracy = 1e-9 s, plus the integration
+  error), so an exact coincidence (the nominal gait's heel strikes fall exactly on ticks) is
+  resolved that way in Drake too. Events in the last `TIE` before the final time are not handled.
+- A fall is the exact time |delta| first exceeds max_reach (Drake's monitor sees it at the end of
+  the integration step, up to one control period later). A reset that lands beyond the reach is a
+  fall at that instant, after every other update of the instant (so the tick at t = 0 runs before
+  the initial state is checked, as in Drake, whose monitor first runs after the first step).
+- More than `config.max_event_rate` events within one simulated second raise the SimulationError
+  that `run_scenario` raises (diagram.make_simulator's chattering monitor).
+
+Speed: a quiescent stretch (no controller action: stable, bang-bang off, u = 0, no step, no
+tracking law; or open loop) provably repeats the same decision at every tick until the next event,
+because the divergent margin obeys m(t) = m(0) exp(omega t) (MODEL.md 2) and so keeps its sign.
+Such stretches are jumped over in one closed-form step, their ticks logged with one vectorized
+`analysis.state_trajectory` call; `coast=False` calls `decide` at every tick instead (same result).
+
+Logs ('state', 'contact_mode', 'applied_cop_offset', 'region', as `result.build_result` makes
+them): one sample per tick with the values *after* that tick's updates (the held u from then on;
+Drake's loggers show the value before the update, DRAKE_NOTES 0.9), the states just before and
+just after every event (two samples at one time), one sample where a sliding foot crosses a patch
+edge, and one at the end.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from drake_slip import analysis
+from drake_slip.errors import CHATTERING, SimulationError
+from drake_slip.hybrid import (
+    EventKind,
+    EventRecord,
+    WalkerState,
+    saturate,
+    slip_direction,
+    slip_end_reset,
+    step_reset,
+)
+from drake_slip.labels import Mode
+from drake_slip.policy import Memory, decide
+from drake_slip.result import STEP_EVENTS, SimulationResult, event_dict, region_history
+from drake_slip.walking import regulating_landing
+
+__all__ = ["TIE", "run_exact", "result_from_records", "flow_state"]
+
+TIE = 1e-9  # [s] a witness event this close before a tick is handled just after it (see above)
+_SKIP_MARGIN = 1e-12  # [m] divergent margin above which a quiescent stretch is coasted (round-off ~1e-16)
+_TAU_MIN = 1e-12  # [s] zeros of the foot acceleration closer to a segment's start are round-off
+_HORIZON = 20.0  # coast at most this many e-folding times 1/omega at once (keeps exp() far from overflow)
+_MAX_EVENTS_AT_ONCE = 1000  # a guard against an event loop that makes no progress
+
+_ONSET, _SLIP_END, _TOUCHDOWN, _FALL, _EDGE = "onset", "slip_end", "touchdown", "fall", "edge"
+
+
+# ---------------------------------------------------------------------------------------------
+# The closed-form flow of one segment (constant mode, u and mu)
+
+
+class _Flow:
+    """The state at time tau [s] after `x` under a constant mode, CoP offset u [m] and mu [-].
+
+    The formulas are those of `analysis.state_trajectory` (MODEL.md 1-2), on plain floats; a
+    sticking foot keeps x_f and x_f_dot exactly, as the plant's integrator does (its derivatives
+    are exactly 0 there).
+    """
+
+    __slots__ = ("x0", "mode", "u", "mu", "w", "k", "c", "A", "B", "P", "Q", "lin", "wn2", "slip", "sign")
+
+    def __init__(self, x: WalkerState, mode: Mode, u: float, mu: float, p):
+        self.x0, self.mode, self.u, self.mu = x, mode, u, mu
+        if mode is Mode.STICK:
+            self.w, self.k, self.slip, self.sign = p.omega_n, 0.0, False, 0.0
+        else:
+            self.w, self.slip = p.omega_s, True
+            self.sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
+            self.k = self.sign * mu * p.z_c
+        self.c = self.k + p.r1 * u
+        self.A = x.x_c - x.x_f + self.c
+        self.B = (x.x_c_dot - x.x_f_dot) / self.w
+        # delta(tau) + c = P y + Q / y with y = exp(omega tau): P the divergent part, Q the convergent.
+        self.P, self.Q = 0.5 * (self.A + self.B), 0.5 * (self.A - self.B)
+        self.lin = p.r1 * u - self.c
+        self.wn2 = p.omega_n**2
+
+    def state(self, tau: float) -> WalkerState:
+        x0, w, A, B, lin = self.x0, self.w, self.A, self.B, self.lin
+        wt = w * tau
+        ch, sh = math.cosh(wt), math.sinh(wt)
+        int1 = (A * sh + B * (ch - 1.0)) / w + lin * tau
+        int2 = (A * (ch - 1.0) + B * (sh - wt)) / w**2 + lin * tau * tau / 2.0
+        xc = x0.x_c + x0.x_c_dot * tau + self.wn2 * int2
+        vc = x0.x_c_dot + self.wn2 * int1
+        if not self.slip:
+            return WalkerState(xc, vc, x0.x_f, x0.x_f_dot)
+        delta, delta_dot = A * ch + B * sh - self.c, A * w * sh + B * w * ch
+        return WalkerState(xc, vc, xc - delta, vc - delta_dot)
+
+    def foot_speed(self, tau: float) -> float:
+        """x_f_dot(tau) [m/s] (sliding)."""
+        w, A, B = self.w, self.A, self.B
+        wt = w * tau
+        ch, sh = math.cosh(wt), math.sinh(wt)
+        vc = self.x0.x_c_dot + self.wn2 * ((A * sh + B * (ch - 1.0)) / w + self.lin * tau)
+        return vc - (A * w * sh + B * w * ch)
+
+    def foot_position(self, tau: float) -> float:
+        """x_f(tau) [m] (sliding)."""
+        x0, w, A, B = self.x0, self.w, self.A, self.B
+        wt = w * tau
+        ch, sh = math.cosh(wt), math.sinh(wt)
+        int2 = (A * (ch - 1.0) + B * (sh - wt)) / w**2 + self.lin * tau * tau / 2.0
+        xc = x0.x_c + x0.x_c_dot * tau + self.wn2 * int2
+        return xc - (A * ch + B * sh - self.c)
+
+    def delta(self, tau: float) -> float:
+        wt = self.w * tau
+        return self.A * math.cosh(wt) + self.B * math.sinh(wt) - self.c
+
+    def delta_range(self, lo: float, hi: float) -> tuple[float, float]:
+        """(min, max) of delta [m] over [lo, hi] [s], padded by round-off: delta + c = P y + Q / y
+        has at most one extremum, at y^2 = Q / P."""
+        P, Q, w = self.P, self.Q, self.w
+        y0, y1 = math.exp(w * lo), math.exp(w * hi)
+        g0, g1 = P * y0 + Q / y0, P * y1 + Q / y1
+        low, high = min(g0, g1), max(g0, g1)
+        if P * Q > 0.0:
+            y = math.sqrt(Q / P)
+            if y0 < y < y1:
+                g = P * y + Q / y
+                low, high = min(low, g), max(high, g)
+        pad = 1e-12 * (abs(low) + abs(high) + abs(self.c) + 1.0)
+        return low - self.c - pad, high - self.c + pad
+
+    def crossings(self, level: float) -> list[tuple[float, float]]:
+        """Every time tau [s] (any sign) where delta(tau) = level [m], with the sign of delta_dot
+        there: P y^2 - (level + c) y + Q = 0 in y = exp(omega tau) (MODEL.md 2), sorted."""
+        L, P, Q = level + self.c, self.P, self.Q
+        if P == 0.0:
+            ys = (Q / L,) if L != 0.0 else ()
+        else:
+            disc = L * L - 4.0 * P * Q
+            if disc < 0.0:
+                return []
+            q = 0.5 * (L + math.sqrt(disc)) if L >= 0.0 else 0.5 * (L - math.sqrt(disc))
+            ys = (q / P, Q / q) if q != 0.0 else ()
+        out = []
+        for y in ys:
+            if y > 0.0 and y < math.inf:
+                out.append((math.log(y) / self.w, P * y - Q / y))
+        out.sort()
+        return out
+
+
+def flow_state(x: WalkerState, mode: Mode, u: float, mu: float, tau: float, p) -> WalkerState:
+    """The engine's flow: the state tau [s] after x in `mode` under a constant CoP offset u [m] and
+    friction mu [-] (analysis.state_trajectory on floats; a sticking foot does not move)."""
+    return _Flow(x, mode, u, mu, p).state(tau)
+
+
+def _bisect(is_far, a: float, b: float) -> float:
+    """The first time in (a, b] on the far side of a crossing, to adjacent floats: `is_far` is
+    False at a and True at b, and switches once in between (a monotone function's level)."""
+    for _ in range(200):
+        m = 0.5 * (a + b)
+        if m <= a or m >= b:
+            break
+        if is_far(m):
+            b = m
+        else:
+            a = m
+    return b
+
+
+# ---------------------------------------------------------------------------------------------
+# The engine
+
+
+class _Engine:
+    def __init__(self, config, *, coast: bool):
+        if config.control_period is None:
+            raise ValueError("run_exact needs a sampled controller: config.control_period must not be None")
+        self.config = c = config
+        self.p, self.terrain = c.params, c.terrain
+        self.r1 = c.params.r1
+        self.h, self.t_end, self.reach = c.control_period, c.duration, c.max_reach
+        self.closed = c.constant_ankle is None
+        self.policy, self.step_model = c.policy, c.step_model
+        self.gait = c.gait if self.closed else None
+        self.trigger = self.gait.half_step if self.gait is not None else None
+        self.u_open = None if self.closed else saturate(c.constant_ankle, self.p)
+        self.coast_enabled = coast and (not self.closed or c.policy.desired_state is None)
+        self.edges = [float(e) for e in self.terrain.edges]
+        self.memory = Memory()
+        self.records: list[EventRecord] = []
+        self._times: list[float] = []  # of the records [s]
+        self.max_event_rate = c.max_event_rate
+        self.fell = False
+        self.message = ""
+        # Log: per-sample Python lists, flushed into numpy chunks around vectorized stretches.
+        self._chunks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._rows: list[tuple] = []
+        self.ticks_decided = 0
+        self.ticks_coasted = 0
+
+        # The plant's set_state(mode=None) with the held u_r = 0: sliding in the direction of
+        # x_f_dot, else stick or slip by the friction cone.
+        x = WalkerState(*(float(v) for v in c.start()))
+        if x.x_f_dot != 0.0:
+            mode = Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
+        else:
+            mode = analysis.mode_at_rest(x.delta, 0.0, self.p, self.terrain.mu_at(x.x_f))
+        self.t, self.x, self.mode, self.u = 0.0, x, mode, 0.0
+
+    # -- logging ---------------------------------------------------------------------------------
+
+    def _log(self, t, x: WalkerState, mode: Mode, u: float) -> None:
+        self._rows.append((t, x.x_c, x.x_c_dot, x.x_f, x.x_f_dot, float(mode), u))
+
+    def _flush(self) -> None:
+        if self._rows:
+            a = np.array(self._rows, dtype=float).T
+            self._chunks.append((a[0], a[1:5], a[5:6], a[6:7]))
+            self._rows = []
+
+    def logs(self) -> dict:
+        self._flush()
+        t = np.concatenate([ch[0] for ch in self._chunks])
+        states = np.concatenate([ch[1] for ch in self._chunks], axis=1)
+        modes = np.concatenate([ch[2] for ch in self._chunks], axis=1)
+        us = np.concatenate([ch[3] for ch in self._chunks], axis=1)
+        return {"state": (t, states), "contact_mode": (t.copy(), modes), "applied_cop_offset": (t.copy(), us)}
+
+    # -- the plant's rules ---------------------------------------------------------------------
+
+    def _record(self, t, kind, before, mode_before, after, mode_after) -> EventRecord:
+        return EventRecord(t, kind, before, mode_before, after, mode_after, self.terrain.mu_at(after.x_f))
+
+    def _check_cone(self, t, x: WalkerState, mode: Mode, u: float, records: list) -> Mode:
+        """TwoMassLipmPlant._check_cone: a resting foot outside the friction cone starts to slide now."""
+        if mode is not Mode.STICK:
+            return mode
+        new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
+        if new_mode is not Mode.STICK:
+            records.append(self._record(t, EventKind.SLIP_ONSET, x, mode, x, new_mode))
+        return new_mode
+
+    def _step(self, t, x, mode, landing_delta, kind, u, records):
+        """TwoMassLipmPlant._step: the foot lands (hybrid.step_reset), then the cone check."""
+        recovery = kind is EventKind.RECOVERY_STEP
+        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model, recovery=recovery)
+        records.append(self._record(t, kind, x, mode, x_new, mode_new))
+        return x_new, self._check_cone(t, x_new, mode_new, u, records)
+
+    def _slide_is_over(self, x: WalkerState, mode: Mode, u: float) -> bool:
+        """TwoMassLipmPlant._slide_is_over: a 'slide' against its mode's direction, or at rest and
+        pushed against it, has ended (the slip-end witness never sees it)."""
+        sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
+        if sign * x.x_f_dot < 0.0:
+            return True
+        acc = analysis.foot_acceleration(x.delta, u, self.p, mode, self.terrain.mu_at(x.x_f))
+        return x.x_f_dot == 0.0 and sign * acc < 0.0
+
+    def _add_records(self, records: list) -> None:
+        """Keep the records; fail like diagram.make_simulator's monitor on event chattering."""
+        self.records.extend(records)
+        self._times.extend(r.t for r in records)
+        t = self._times[-1]
+        recent = len(self._times) - bisect.bisect_right(self._times, t - 1.0)
+        if recent > self.max_event_rate:
+            last = self.records[-1]
+            raise SimulationError(
+                f"scenario {self.config.name}: {CHATTERING}: {recent} hybrid events in the last simulated second "
+                f"(more than {self.max_event_rate:g}); last: {last.kind.label} at t = {last.t:.6f} s"
+            )
+
+    def _tick(self, t: float):
+        """TwoMassLipmPlant._on_sample together with RecoveryController's decision and memory."""
+        x, mode, u_before = self.x, self.mode, self.u
+        decision = None
+        if self.closed:
+            decision = decide(self.policy, self.p, self.terrain, self.step_model, x, mode, t, self.memory)
+            u = saturate(decision.u_r, self.p)
+            request = decision.step
+            self.ticks_decided += 1
+        else:
+            u, request = self.u_open, None
+        records: list[EventRecord] = []
+        if request is not None and request.now > 0.5:
+            x, mode = self._step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u, records)
+        elif mode is not Mode.STICK and self._slide_is_over(x, mode, u):
+            x_new, mode_new = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
+            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, mode_new))
+            x, mode = x_new, mode_new
+        mode = self._check_cone(t, x, mode, u, records)
+        if decision is not None:
+            self.memory = decision.memory
+        if records:
+            self._log(t, records[0].before, records[0].mode_before, u_before)
+            for r in records:
+                self._log(t, r.after, r.mode_after, u)
+            self._add_records(records)
+        else:
+            self._log(t, x, mode, u)
+        self.x, self.mode, self.u = x, mode, u
+        return decision
+
+    def _handle(self, kind, t, x: WalkerState) -> None:
+        """The plant's witness handlers (and the mu switch at a patch edge)."""
+        mode, u = self.mode, self.u
+        records: list[EventRecord] = []
+        if kind is _ONSET:  # TwoMassLipmPlant._on_slip_onset
+            new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
+            if new_mode is Mode.STICK:  # at the cone's edge: slide the way it is heading
+                new_mode = slip_direction(x, u, self.p)
+            records.append(self._record(t, EventKind.SLIP_ONSET, x, Mode.STICK, x, new_mode))
+            x_new = x
+        elif kind is _SLIP_END:  # TwoMassLipmPlant._on_slip_end
+            x_new, new_mode = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
+            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, new_mode))
+        elif kind is _TOUCHDOWN:  # TwoMassLipmPlant._on_touchdown with PeriodicGait's landing
+            landing = regulating_landing(x.x_c_dot, self.p, self.gait)
+            x_new, new_mode = self._step(t, x, mode, landing, EventKind.HEEL_STRIKE, u, records)
+        else:  # a patch edge: no event, the flow continues with the new mu
+            self._log(t, x, mode, u)
+            self.t, self.x = t, x
+            return
+        self._log(t, x, mode, u)
+        for r in records:
+            self._log(t, r.after, r.mode_after, u)
+        self._add_records(records)
+        self.t, self.x, self.mode = t, x_new, new_mode
+
+    # -- event search ----------------------------------------------------------------------------
+
+    def _foot_speed_roots(self, f: _Flow, hi: float) -> list[tuple[float, float]]:
+        """Zeros of x_f_dot in (0, hi] as (far-side time, sign of x_f_dot before it); x_f_dot is
+        monotone between the zeros of the foot acceleration, i.e. where delta = -r1 (u + k)."""
+        cuts = [tau for tau, _ in f.crossings(-self.p.r1 * (f.u + f.k)) if _TAU_MIN < tau < hi]
+        roots = []
+        a, va = 0.0, f.x0.x_f_dot
+        for b in cuts + [hi]:
+            vb = f.foot_speed(b)
+            if va > 0.0 and vb <= 0.0:
+                roots.append((_bisect(lambda tau: f.foot_speed(tau) <= 0.0, a, b), 1.0))
+            elif va < 0.0 and vb >= 0.0:
+                roots.append((_bisect(lambda tau: f.foot_speed(tau) >= 0.0, a, b), -1.0))
+            a, va = b, vb
+        return roots
+
+    def _edge_crossing(self, f: _Flow, hi: float, speed_roots) -> float | None:
+        """First time in (0, hi] at which the sliding foot crosses a patch edge (x_f is monotone
+        between the zeros of x_f_dot), on the far side of the edge: mu_at(x_f) is the new mu there."""
+        if not self.edges:
+            return None
+        a, xa = 0.0, f.x0.x_f
+        for b in [tau for tau, _ in speed_roots if tau < hi] + [hi]:
+            xb = f.foot_position(b)
+            if xb > xa:  # forward: crosses e when x_f >= e (mu_at takes the right side at e)
+                i = bisect.bisect_right(self.edges, xa)
+                if i < len(self.edges) and self.edges[i] <= xb:
+                    e = self.edges[i]
+                    return _bisect(lambda tau, e=e: f.foot_position(tau) >= e, a, b)
+            elif xb < xa:  # backward: crosses e when x_f < e
+                i = bisect.bisect_right(self.edges, xa) - 1
+                if i >= 0 and self.edges[i] > xb:
+                    e = self.edges[i]
+                    return _bisect(lambda tau, e=e: f.foot_position(tau) < e, a, b)
+            a, xa = b, xb
+        return None
+
+    def _next_event(self, f: _Flow, tau_event: float, tau_fall: float):
+        """The first (tau, kind) of the segment: witness events with tau in [-TIE, tau_event], the
+        fall and patch edges with tau in [0, tau_fall]; None if there is none."""
+        x0 = f.x0
+        if abs(x0.x_c - x0.x_f) > self.reach:  # after a reset (Drake: at the end of the next step)
+            return 0.0, _FALL
+        found = []
+        if f.slip:
+            roots = self._foot_speed_roots(f, tau_fall)
+            for tau, before in roots:  # slip end: +-x_f_dot from > 0 to <= 0
+                if before == f.sign:
+                    if tau <= tau_event:
+                        found.append((tau, 1, _SLIP_END))
+                    break
+            edge = self._edge_crossing(f, tau_fall, roots)
+            if edge is not None:
+                found.append((edge, 2, _EDGE))
+                tau_fall = min(tau_fall, edge)
+        # Every other guard is delta reaching a level: only levels that delta reaches in the window.
+        low, high = f.delta_range(-TIE, max(tau_fall, 0.0))
+        if not f.slip:
+            r1u, limit = self.r1 * f.u, self.r1 * f.mu * self.p.z_c
+            for level, rising in ((limit - r1u, True), (-limit - r1u, False)):  # |delta + r1 u| reaches r1 mu z_c
+                if low <= level <= high:
+                    for tau, slope in f.crossings(level):
+                        if -TIE <= tau <= tau_event and (slope > 0.0 if rising else slope < 0.0):
+                            found.append((tau, 1, _ONSET))
+                            break
+        trigger = self.trigger
+        if trigger is not None and low <= trigger <= high:  # delta rises through the gait's trigger
+            for tau, slope in f.crossings(trigger):
+                if -TIE <= tau <= tau_event and slope > 0.0:
+                    found.append((tau, 1, _TOUCHDOWN))
+                    break
+        for level, outward in ((self.reach, 1.0), (-self.reach, -1.0)):  # |delta| exceeds the reach
+            if low <= level <= high:
+                for tau, slope in f.crossings(level):
+                    if 0.0 <= tau <= tau_fall and slope * outward > 0.0:
+                        found.append((tau, 0, _FALL))
+                        break
+        if not found:
+            return None
+        tau, _, kind = min(found)
+        return tau, kind
+
+    def _flow(self) -> _Flow:
+        return _Flow(self.x, self.mode, self.u, self.terrain.mu_at(self.x.x_f), self.p)
+
+    def _advance(self, target: float) -> bool:
+        """Flow to `target` [s], handling every event before it; False if the walker fell."""
+        for _ in range(_MAX_EVENTS_AT_ONCE):
+            span = target - self.t
+            if span <= 0.0:  # t = 0: the first tick comes before any fall check, as in Drake
+                return True
+            f = self._flow()
+            event = self._next_event(f, span - TIE, span)
+            if event is None:
+                self.x, self.t = f.state(span), target
+                return True
+            tau, kind = event
+            tau = max(tau, 0.0)
+            x = f.state(tau) if tau > 0.0 else self.x
+            t = self.t + tau
+            if kind is _FALL:
+                self._fall(t, x)
+                return False
+            self._handle(kind, t, x)
+        raise RuntimeError(f"no progress at t = {self.t} s: more than {_MAX_EVENTS_AT_ONCE} events at once")
+
+    def _fall(self, t, x) -> None:
+        self._log(t, x, self.mode, self.u)
+        self.t, self.x, self.fell = t, x, True
+        self.message = f"fell: |delta| = {abs(x.delta):.3f} m exceeds the leg reach {self.reach} m"
+
+    # -- quiescent stretches ---------------------------------------------------------------------
+
+    def _quiescent(self, decision) -> bool:
+        """True if every tick until the next event repeats this one with no effect."""
+        x, mode, u = self.x, self.mode, self.u
+        mu = self.terrain.mu_at(x.x_f)
+        if self.closed:
+            m = decision.memory
+            if u != 0.0 or m.ankle_active or not math.isnan(m.fall_prone_since):
+                return False
+            # decide's margin (u_r = 0) is the flow's own divergent margin here: it keeps its sign,
+            # so the region stays stable and bang-bang stays off.
+            if analysis.divergent_margin(x.delta, x.delta_dot, self.p, mode, mu) <= _SKIP_MARGIN:
+                return False
+        if mode is Mode.STICK:  # the tick's cone check finds nothing before the onset witness does
+            return analysis.friction_cone_margin(x.delta, u, self.p, mu) > 0.0
+        return x.x_f_dot * (1.0 if mode is Mode.SLIP_FORWARD else -1.0) > 0.0  # nor the backwards check
+
+    def _coast(self, k: int) -> int:
+        """Jump over the quiescent ticks k, k+1, ... before the next event; the next tick's index."""
+        f = self._flow()
+        horizon = min(self.t_end - self.t, _HORIZON / f.w)
+        event = self._next_event(f, horizon - TIE, horizon)
+        stop = min(self.t + (event[0] if event is not None else horizon), self.t_end)
+        h = self.h
+        j = max(int(math.ceil(stop / h)), k)  # the first tick index with j h >= stop
+        while j > k and (j - 1) * h >= stop:
+            j -= 1
+        while j * h < stop:
+            j += 1
+        if j <= k:
+            return k
+        ticks = np.arange(k, j) * h  # the same floats as k * h
+        xs = analysis.state_trajectory(*self.x, ticks - self.t, self.p, self.mode, f.mu, self.u)
+        states = np.array(xs, dtype=float)
+        if self.mode is Mode.STICK:
+            states[2], states[3] = self.x.x_f, self.x.x_f_dot
+        self._flush()
+        n = j - k
+        self._chunks.append((ticks, states, np.full((1, n), float(self.mode)), np.full((1, n), self.u)))
+        self.t = (j - 1) * h
+        self.x = WalkerState(*(float(v) for v in states[:, -1]))
+        self.ticks_coasted += n
+        return j
+
+    # -- the run -----------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        h, t_end = self.h, self.t_end
+        k = 0
+        while True:
+            t_k = k * h
+            if not self._advance(min(t_k, t_end)):
+                return
+            if t_k >= t_end:
+                break
+            decision = self._tick(t_k)
+            k += 1
+            if self.coast_enabled and self._quiescent(decision):
+                k = self._coast(k)
+        self._log(self.t, self.x, self.mode, self.u)
+
+
+# ---------------------------------------------------------------------------------------------
+# Result
+
+
+def result_from_records(
+    config, records, logs: dict, x_end: WalkerState, mode_end: Mode, t_end: float, *, fell: bool, message: str
+) -> SimulationResult:
+    """`result.build_result` from plain data: event records, logs {name: (times, data)}, the final
+    state, mode and time [s] (instead of a Drake context and handles)."""
+    records = list(records)
+    if fell:
+        records.append(
+            EventRecord(t_end, EventKind.FALL, x_end, mode_end, x_end, mode_end, config.terrain.mu_at(x_end.x_f))
+        )
+    events = [event_dict(r, config.params, config.terrain) for r in records]
+    logs = dict(logs)
+    if "region" not in logs:
+        logs["region"] = (logs["state"][0], region_history(logs["state"][1], logs["contact_mode"][1], config))
+    kinds = [r.kind for r in records]
+    started_sliding = logs["contact_mode"][1].size > 0 and logs["contact_mode"][1][0, 0] != Mode.STICK
+    slips = kinds.count(EventKind.SLIP_ONSET) + int(started_sliding)
+    outcome = "fell" if fell else ("recovered" if slips else "walking")
+    x0 = config.start()
+    summary = {
+        "distance_walked": x_end.x_c - x0[0],
+        "steps": sum(kinds.count(k) for k in STEP_EVENTS),
+        "heel_strikes": kinds.count(EventKind.HEEL_STRIKE),
+        "slips": slips,
+        "recovery_steps": kinds.count(EventKind.RECOVERY_STEP),
+        "duration": t_end,
+    }
+    termination = message or f"reached the final time {t_end:g} s"
+    for key, value in summary.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"summary.{key} is not finite ({value}): the simulation diverged")
+    return SimulationResult(config.name, outcome, config, events, logs, summary, termination)
+
+
+def run_exact(config, *, coast: bool = True) -> SimulationResult:
+    """Simulate a scenario (a `scenarios.ScenarioConfig` with a sampled controller) in closed form.
+
+    The same `SimulationResult` as `scenarios.run_scenario(config)`; event times are exact (the
+    Drake diagram's agree to its integration accuracy). `coast=False` evaluates the controller at
+    every tick even where it provably repeats itself (slower; the same result).
+    """
+    engine = _Engine(config, coast=coast)
+    engine.run()
+    return result_from_records(
+        config,
+        engine.records,
+        engine.logs(),
+        engine.x,
+        engine.mode,
+        engine.t,
+        fell=engine.fell,
+        message=engine.message,
+    )
