@@ -1,0 +1,890 @@
+"""Recoverability studies: many slip conditions, one CSV row each, run in parallel and resumable.
+
+A `SweepSpec` names the values of each study dimension (patch friction, where the heel lands on
+the patch, walking speed and step length, reaction delay, ankle authority u_max, longest recovery
+step, step model), as a full grid or a seeded random sample. Every case is the `paper-example`
+scenario (scenarios.SCENARIOS) with those values substituted and the patch placed under the third
+foothold, so the case with the paper-example's values *is* that scenario. `run_sweep` runs the
+cases with the exact closed-form engine or the Drake diagram on a `concurrent.futures.Executor`
+(local processes by default, or a Dask distributed cluster's), writes each finished chunk of
+cases as its own CSV file, so an interrupted sweep resumes where it stopped, and concatenates them
+into results.csv in case order: the same spec gives the same bytes whatever the executor.
+
+Each row holds the case's inputs, the simulated outcome and the analytic prediction of
+`analysis` for the state at the first slip onset. The prediction assumes that slip persists (the
+closed forms of a slip mode do); the simulation knows when the foot stops or leaves the patch, so
+the two can disagree, and measuring where they do is one purpose of a sweep.
+
+Units: [m], [s], [m/s]; friction coefficients [-].
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from drake_slip import __version__, analysis
+from drake_slip.hybrid import STEP_MODELS
+from drake_slip.labels import Mode
+from drake_slip.outputs import atomic_write_text
+from drake_slip.params import Terrain
+from drake_slip.scenarios import SCENARIOS, ScenarioConfig
+from drake_slip.validation import require_finite
+from drake_slip.walking import GaitSpec
+
+__all__ = [
+    "BASE_SCENARIO",
+    "COLUMNS",
+    "DIMENSIONS",
+    "ENGINES",
+    "FOOTHOLD",
+    "Case",
+    "ProgressBar",
+    "Span",
+    "SweepResult",
+    "SweepSpec",
+    "case_config",
+    "case_row",
+    "format_summary",
+    "load_results",
+    "parse_values",
+    "run_chunk",
+    "run_sweep",
+]
+
+BASE_SCENARIO = "paper-example"
+ENGINES = ("exact", "drake")
+FOOTHOLD = 2  # the patch lies under foothold n = 2 (x = L/2 + 2 L), the walker's second heel strike
+MAX_CASES = 10**7  # a larger study is almost surely a typo in a grid flag
+FORMAT = 1  # of results.csv and spec.json; part of the spec's hash
+RESULTS = "results.csv"
+SPEC = "spec.json"
+CHUNKS = "chunks"
+
+# The study dimensions, in grid order (the last varies fastest) and CSV column order.
+DIMENSIONS = (
+    "mu",
+    "patch_offset",
+    "patch_length",
+    "speed",
+    "step_length",
+    "reaction_delay",
+    "u_max",
+    "max_step",
+    "step_model",
+)
+
+
+def _base_values() -> dict:
+    """Each dimension's value in the base scenario (the defaults of SweepSpec)."""
+    base = SCENARIOS[BASE_SCENARIO]
+    ((x_start, x_end, mu),) = base.terrain.patches
+    foothold = base.gait.half_step + FOOTHOLD * base.gait.step_length
+    return {
+        "mu": mu,
+        "patch_offset": round(foothold - x_start, 12),  # 0.2 m: 1.5 - 1.3 is 0.19999999999999996
+        "patch_length": round(x_end - x_start, 12),
+        "speed": base.gait.speed,
+        "step_length": base.gait.step_length,
+        "reaction_delay": base.policy.reaction_delay,
+        "u_max": base.params.u_max,
+        "max_step": base.policy.max_step_length,
+        "step_model": base.step_model,
+    }
+
+
+_BASE = _base_values()
+
+# (lower bound, bound included, what it means) of the numeric dimensions.
+_BOUNDS = {
+    "mu": (0.0, True, "patch friction coefficient [-]"),
+    "patch_offset": (0.0, False, "how far past the patch start the heel lands [m]"),  # 0: an ulp may miss it
+    "patch_length": (0.0, False, "patch length [m]"),
+    "speed": (0.0, False, "walking speed [m/s]"),
+    "step_length": (0.0, False, "nominal step length [m]"),
+    "reaction_delay": (0.0, True, "reaction delay before a recovery step [s]"),
+    "u_max": (0.0, True, "ankle CoP offset bound [m]"),
+    "max_step": (0.0, False, "longest recovery step [m] (inf: no limit)"),
+}
+
+# Every results.csv column: (name, type, description). Types: int, float, str, bool (0/1).
+COLUMNS: tuple[tuple[str, type, str], ...] = (
+    ("case", int, "case index, the row order"),
+    ("mu", float, "patch friction coefficient [-]"),
+    ("patch_offset", float, "heel strike position minus patch start [m] (how far onto the patch the heel lands)"),
+    ("patch_length", float, "patch length [m]"),
+    ("speed", float, "nominal walking speed [m/s]"),
+    ("step_length", float, "nominal step length [m]"),
+    ("reaction_delay", float, "delay from detecting fall-prone to the recovery step's touchdown [s]"),
+    ("u_max", float, "ankle CoP offset bound [m]"),
+    ("max_step", float, "longest recovery step [m] (inf: no limit)"),
+    ("step_model", str, "paper (a sliding foot lands sliding) or at_rest (every new foot lands at rest)"),
+    ("patch_start", float, "patch start x [m] (the CoM starts at x = 0)"),
+    ("patch_end", float, "patch end x [m]"),
+    ("t_patch", float, "time of the nominal heel strike onto the patch [s]"),
+    ("t_end", float, "simulated time [s]: t_patch + duration, or the time of the fall"),
+    ("outcome", str, "walking (nothing slipped), recovered (slipped, did not fall), fell, or error"),
+    ("steps", int, "heel strikes and recovery steps"),
+    ("recovery_steps", int, "recovery steps"),
+    ("slips", int, "slip onsets"),
+    ("distance_walked", float, "CoM travel [m]"),
+    ("slip_t", float, "time of the first slip onset [s] (empty: nothing slipped)"),
+    ("slip_mode", str, "direction of the first slip: slip-forward or slip-backward"),
+    ("slip_mu", float, "friction coefficient under the foot at the first slip onset [-]"),
+    ("slip_delta", float, "delta = x_c - x_f at the first slip onset [m]"),
+    ("slip_delta_dot", float, "d(delta)/dt at the first slip onset [m/s]"),
+    (
+        "predicted_region",
+        str,
+        "analysis.classify of the slip-onset state in its slip mode (forward for a heel strike on the "
+        "patch), ASSUMING THE SLIP PERSISTS: stable, recoverable or fall_prone (empty: nothing slipped)",
+    ),
+    (
+        "predicted_one_step",
+        bool,
+        "analysis.one_step_recoverable of the slip-onset state after reaction_delay with u_r = u_max, "
+        "max_step and the policy's step margin, ASSUMING THE SLIP PERSISTS (1 when nothing slipped)",
+    ),
+    ("termination", str, "why the run stopped, or the error of a failed case"),
+)
+HEADER = tuple(name for name, _, _ in COLUMNS)
+_TYPES = {name: kind for name, kind, _ in COLUMNS}
+
+
+# ---------------------------------------------------------------------------------------------
+# The spec
+
+
+@dataclass(frozen=True)
+class Span:
+    """The closed range [low, high]: `num` evenly spaced values (both ends) in a grid, uniform
+    draws in a random sample (where `num` is ignored)."""
+
+    low: float
+    high: float
+    num: int | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "low", require_finite("low", self.low))
+        object.__setattr__(self, "high", require_finite("high", self.high))
+        if self.high < self.low:
+            raise ValueError(f"high must be >= low = {self.low}, got {self.high}")
+        if self.num is not None:
+            if isinstance(self.num, bool) or not isinstance(self.num, (int, np.integer)) or self.num < 1:
+                raise ValueError(f"num must be an integer >= 1, got {self.num!r}")
+            object.__setattr__(self, "num", int(self.num))
+            if self.num == 1 and self.high != self.low:
+                raise ValueError(f"num = 1 needs low == high (one value), got {self.low}:{self.high}")
+
+    def grid(self) -> tuple[float, ...]:
+        return tuple(float(v) for v in np.linspace(self.low, self.high, self.num))
+
+    def to_dict(self) -> dict:
+        return {"low": self.low, "high": self.high, "num": self.num}
+
+
+Values = tuple | Span  # a dimension: explicit values, or a Span
+
+
+class Case(NamedTuple):
+    """One case of a sweep: its index and a value of every dimension (DIMENSIONS order)."""
+
+    index: int
+    mu: float
+    patch_offset: float
+    patch_length: float
+    speed: float
+    step_length: float
+    reaction_delay: float
+    u_max: float
+    max_step: float
+    step_model: str
+
+
+@dataclass(frozen=True, kw_only=True)
+class SweepSpec:
+    """A recoverability study: the values of each dimension and how to run it; units in brackets.
+
+    Each dimension takes one value, a sequence of values or a `Span`; its default is the
+    paper-example's value. `samples=None` runs the full grid (the cartesian product, the last
+    dimension varying fastest); `samples=N` draws N cases with `seed`, each dimension
+    independently: uniform within a Span, uniformly among listed values.
+    """
+
+    mu: Values = _BASE["mu"]  # patch friction coefficient [-], >= 0
+    patch_offset: Values = _BASE["patch_offset"]  # heel strike minus patch start [m], 0 < . < patch_length
+    patch_length: Values = _BASE["patch_length"]  # [m], > 0
+    speed: Values = _BASE["speed"]  # nominal walking speed [m/s], > 0
+    step_length: Values = _BASE["step_length"]  # nominal step length [m], > 0, < 2 max_reach
+    reaction_delay: Values = _BASE["reaction_delay"]  # [s], >= 0
+    u_max: Values = _BASE["u_max"]  # ankle CoP offset bound [m], >= 0
+    max_step: Values = _BASE["max_step"]  # longest recovery step [m], > 0 (inf: no limit)
+    step_model: Values = _BASE["step_model"]  # "paper" and/or "at_rest"
+    samples: int | None = None  # None: the full grid; N >= 1: a random sample of N cases
+    seed: int = 0  # of the random sample, >= 0
+    duration: float = 3.0  # simulated time after the heel strike onto the patch [s], > 0
+    engine: str = "exact"  # "exact" (closed form, drake_slip.exact) or "drake" (the Drake diagram)
+    chunk_size: int = 50  # cases per chunk file (the unit of parallel work and of resuming), >= 1
+
+    def __post_init__(self):
+        if self.samples is not None:
+            object.__setattr__(self, "samples", _integer("samples", self.samples, 1))
+        object.__setattr__(self, "seed", _integer("seed", self.seed, 0))
+        for name in DIMENSIONS:
+            object.__setattr__(self, name, self._dimension(name, getattr(self, name)))
+        object.__setattr__(self, "duration", _positive("duration", self.duration))
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        object.__setattr__(self, "chunk_size", _integer("chunk_size", self.chunk_size, 1))
+        # Cross-checks on the extremes: every case must be a valid scenario.
+        if _high(self.patch_offset) >= _low(self.patch_length):
+            raise ValueError(
+                f"patch_offset must be < patch_length (the heel must land on the patch): max patch_offset "
+                f"{_high(self.patch_offset)} >= min patch_length {_low(self.patch_length)} [m]"
+            )
+        reach = SCENARIOS[BASE_SCENARIO].max_reach
+        if _high(self.step_length) >= 2.0 * reach:
+            raise ValueError(
+                f"step_length must be < {2.0 * reach} [m] (half a step within the leg reach {reach} m), "
+                f"got {_high(self.step_length)}"
+            )
+        if self.n_cases > MAX_CASES:
+            raise ValueError(
+                f"the grid has {self.n_cases} cases, more than {MAX_CASES}: check the counts of the ranges"
+            )
+
+    def _dimension(self, name: str, value) -> Values:
+        if isinstance(value, Span):
+            if name == "step_model":
+                raise ValueError("step_model must be a list of step models, not a range")
+            try:
+                span = Span(value.low, value.high, value.num)
+            except ValueError as e:
+                raise ValueError(f"{name}: {e}") from None
+            self._check(name, span.low)
+            self._check(name, span.high)
+            if self.samples is not None:
+                return Span(span.low, span.high)  # num means nothing in a random sample: not in the hash
+            if span.num is None:
+                raise ValueError(f"{name}: a range in a grid needs a count, low:high:num (or use --samples)")
+            return span
+        values = (value,) if isinstance(value, (str, float, int, np.floating, np.integer)) else value
+        try:
+            values = tuple(values)
+        except TypeError:
+            raise ValueError(f"{name} must be a value, a sequence of values or a Span, got {value!r}") from None
+        if not values:
+            raise ValueError(f"{name} must have at least one value")
+        return tuple(self._check(name, v) for v in values)
+
+    @staticmethod
+    def _check(name: str, v):
+        if name == "step_model":
+            if v not in STEP_MODELS:
+                raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {v!r}")
+            return str(v)
+        low, inclusive, meaning = _BOUNDS[name]
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a real number ({meaning}), got {v!r}")
+        x = float(v)
+        infinite_ok = name == "max_step" and x == math.inf
+        if not (math.isfinite(x) or infinite_ok):
+            raise ValueError(f"{name} must be finite, got {x}")
+        if not (x >= low if inclusive else x > low):
+            raise ValueError(f"{name} must be {'>=' if inclusive else '>'} {low:g} ({meaning}), got {x}")
+        return x
+
+    # -- the cases ------------------------------------------------------------------------------
+
+    @property
+    def is_grid(self) -> bool:
+        return self.samples is None
+
+    @property
+    def n_cases(self) -> int:
+        if not self.is_grid:
+            return self.samples
+        return math.prod(len(_grid_values(getattr(self, name))) for name in DIMENSIONS)
+
+    def cases(self) -> list[Case]:
+        """Every case, in case order (deterministic for the spec)."""
+        if self.is_grid:
+            axes = [_grid_values(getattr(self, name)) for name in DIMENSIONS]
+            return [Case(i, *values) for i, values in enumerate(itertools.product(*axes))]
+        # One independent stream per dimension: changing one dimension's range leaves the others' draws alone.
+        streams = np.random.SeedSequence(self.seed).spawn(len(DIMENSIONS))
+        columns = []
+        for name, stream in zip(DIMENSIONS, streams, strict=True):
+            rng, value = np.random.default_rng(stream), getattr(self, name)
+            if isinstance(value, Span):
+                draws = [float(v) for v in rng.uniform(value.low, value.high, self.samples)]
+            else:
+                draws = [value[int(k)] for k in rng.integers(0, len(value), self.samples)]
+            columns.append(draws)
+        return [Case(i, *values) for i, values in enumerate(zip(*columns, strict=True))]
+
+    # -- identity -------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """JSON-ready (inf written as "inf"); `from_dict` inverts it."""
+        dims = {}
+        for name in DIMENSIONS:
+            value = getattr(self, name)
+            dims[name] = value.to_dict() if isinstance(value, Span) else [_json_float(v) for v in value]
+        return {
+            "format": FORMAT,
+            "base_scenario": BASE_SCENARIO,
+            "foothold": FOOTHOLD,
+            "design": "grid" if self.is_grid else "random",
+            "samples": self.samples,
+            "seed": None if self.is_grid else self.seed,  # a grid has no randomness: not in the hash
+            "dimensions": dims,
+            "duration": self.duration,
+            "engine": self.engine,
+            "chunk_size": self.chunk_size,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SweepSpec:
+        dims = {}
+        for name, value in data["dimensions"].items():
+            if isinstance(value, dict):
+                dims[name] = Span(value["low"], value["high"], value.get("num"))
+            else:
+                dims[name] = tuple(math.inf if v == "inf" else v for v in value)
+        return cls(
+            **dims,
+            samples=data.get("samples"),
+            seed=data.get("seed") or 0,
+            duration=data["duration"],
+            engine=data["engine"],
+            chunk_size=data["chunk_size"],
+        )
+
+    @property
+    def hash(self) -> str:
+        """12 hex digits identifying everything that determines the rows (names the chunk files)."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    def to_json(self) -> str:
+        """spec.json: the spec, its hash, the number of cases and the meaning of every column."""
+        data = {
+            "spec": self.to_dict(),
+            "hash": self.hash,
+            "cases": self.n_cases,
+            "drake_slip": __version__,
+            "columns": {name: description for name, _, description in COLUMNS},
+        }
+        return json.dumps(data, indent=2, allow_nan=False) + "\n"
+
+
+def _integer(name: str, value, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _positive(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number > 0, got {value!r}")
+    x = float(value)
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"{name} must be finite and > 0, got {x}")
+    return x
+
+
+def _grid_values(value: Values) -> tuple:
+    return value.grid() if isinstance(value, Span) else value
+
+
+def _low(value: Values) -> float:
+    return value.low if isinstance(value, Span) else min(value)
+
+
+def _high(value: Values) -> float:
+    return value.high if isinstance(value, Span) else max(value)
+
+
+def _json_float(v):
+    return "inf" if v == math.inf else v
+
+
+def parse_values(text: str, *, name: str, strings: bool = False) -> Values:
+    """A dimension from the command line: "V", "V1,V2,..." or "LOW:HIGH[:NUM]" (numbers, or names
+    when `strings`); ValueError naming `name`."""
+    text = text.strip()
+    if strings:
+        values = tuple(v.strip() for v in text.split(","))
+        if not all(values):
+            raise ValueError(f"{name}: empty name in {text!r}")
+        return values
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) not in (2, 3):
+            raise ValueError(f"{name}: a range is LOW:HIGH or LOW:HIGH:NUM, got {text!r}")
+        low, high = (_number(name, p) for p in parts[:2])
+        num = None
+        if len(parts) == 3:
+            try:
+                num = int(parts[2])
+            except ValueError:
+                raise ValueError(f"{name}: the count of LOW:HIGH:NUM must be an integer, got {parts[2]!r}") from None
+        try:
+            return Span(low, high, num)
+        except ValueError as e:
+            raise ValueError(f"{name}: {e}") from None
+    return tuple(_number(name, p) for p in text.split(","))
+
+
+def _number(name: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{name}: not a number: {text!r}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# One case
+
+
+def case_config(spec: SweepSpec, case: Case) -> ScenarioConfig:
+    """The case's scenario: the base scenario with the case's values, its patch under foothold FOOTHOLD."""
+    base = SCENARIOS[BASE_SCENARIO]
+    gait = GaitSpec(
+        step_length=case.step_length,
+        speed=case.speed,
+        max_step_length=max(base.gait.max_step_length, case.step_length),
+    )
+    x_start, x_end = _patch(case)
+    return dataclasses.replace(
+        base,
+        name=f"sweep-case-{case.index}",
+        description=f"sweep case {case.index} of spec {spec.hash}",
+        params=dataclasses.replace(base.params, u_max=case.u_max),
+        terrain=Terrain(mu=base.terrain.mu, patches=((x_start, x_end, case.mu),)),
+        gait=gait,
+        policy=dataclasses.replace(base.policy, reaction_delay=case.reaction_delay, max_step_length=case.max_step),
+        step_model=case.step_model,
+        duration=_t_patch(case) + spec.duration,
+    )
+
+
+def _patch(case: Case) -> tuple[float, float]:
+    """(x_start, x_end) [m] of the case's patch: foothold FOOTHOLD lands patch_offset past its start."""
+    foothold = case.step_length / 2.0 + FOOTHOLD * case.step_length
+    x_start = foothold - case.patch_offset
+    return x_start, x_start + case.patch_length
+
+
+def _t_patch(case: Case) -> float:
+    """[s] of the nominal heel strike onto the patch: the gait starts just after a heel strike."""
+    return FOOTHOLD * case.step_length / case.speed
+
+
+def case_row(spec: SweepSpec, case: Case, result) -> dict:
+    """The results.csv row of a case from its SimulationResult (None: the run failed; then the
+    outcome is "error" and `result` may be the exception)."""
+    x_start, x_end = _patch(case)
+    row = {name: getattr(case, name) for name in DIMENSIONS}
+    row.update(case=case.index, patch_start=x_start, patch_end=x_end, t_patch=_t_patch(case))
+    if isinstance(result, BaseException):
+        row.update(outcome="error", termination=f"{type(result).__name__}: {result}")
+        return row
+    s = result.summary
+    row.update(
+        t_end=s["duration"],
+        outcome=result.outcome,
+        steps=s["steps"],
+        recovery_steps=s["recovery_steps"],
+        slips=s["slips"],
+        distance_walked=s["distance_walked"],
+        termination=result.termination,
+        predicted_one_step=True,
+    )
+    onsets = result.events_of("slip_onset")
+    if onsets:
+        onset = onsets[0]["after"]
+        mode = Mode.parse(onset["mode"])
+        config = result.config
+        p, mu = config.params, config.terrain.mu_at(onset["x_f"])
+        delta, delta_dot = onset["delta"], onset["delta_dot"]
+        row.update(
+            slip_t=onsets[0]["t"],
+            slip_mode=mode.label,
+            slip_mu=mu,
+            slip_delta=delta,
+            slip_delta_dot=delta_dot,
+            # Both assume the slip persists (the closed forms of a slip mode do).
+            predicted_region=analysis.classify(delta, delta_dot, p, mode, mu).label,
+            predicted_one_step=analysis.one_step_recoverable(
+                delta,
+                delta_dot,
+                p,
+                mode,
+                mu,
+                delay=case.reaction_delay,
+                max_step=case.max_step,
+                u_r=p.u_max,
+                margin=config.policy.step_margin,
+            ),
+        )
+    return row
+
+
+def _engine(name: str) -> Callable:
+    if name == "exact":
+        from drake_slip.exact import run_exact
+
+        return run_exact
+    from drake_slip.scenarios import run_scenario
+
+    return run_scenario
+
+
+# The failures of one case that the sweep records instead of stopping: a chattering or diverging
+# run (SimulationError is a RuntimeError; Drake's integrator raises RuntimeError; a diverged
+# summary raises ValueError) or an overflow.
+_CASE_ERRORS = (RuntimeError, ValueError, ArithmeticError)
+
+
+def run_chunk(spec: SweepSpec, cases: Sequence[Case]) -> str:
+    """The CSV lines (no header) of `cases`, in order; run in a worker process, Drake built there."""
+    run = _engine(spec.engine)
+    rows = []
+    for case in cases:
+        try:
+            result = run(case_config(spec, case))
+        except _CASE_ERRORS as e:
+            result = e
+        rows.append(case_row(spec, case, result))
+    return _csv_lines(rows)
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return "1" if value else "0"
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))  # the shortest text that reads back to the same float
+    return str(value)
+
+
+def _csv_lines(rows: list[dict], header: bool = False) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    if header:
+        writer.writerow(HEADER)
+    for row in rows:
+        writer.writerow([_cell(row.get(name)) for name in HEADER])
+    return buf.getvalue()
+
+
+_HEADER_LINE = _csv_lines([], header=True)
+
+
+def _parse(name: str, text: str):
+    if text == "":
+        return None
+    kind = _TYPES[name]
+    if kind is bool:
+        return text == "1"
+    return kind(text)
+
+
+def load_results(path) -> list[dict]:
+    """The rows of a results.csv (or chunk file) with typed values (None for empty cells)."""
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        if tuple(reader.fieldnames or ()) != HEADER:
+            raise ValueError(f"{path} is not a drake-slip sweep results file (unexpected header)")
+        return [{name: _parse(name, row[name]) for name in HEADER} for row in reader]
+
+
+# ---------------------------------------------------------------------------------------------
+# Running a sweep
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What `run_sweep` did: the rows (typed, case order), which chunks it computed and which it
+    found finished, the files it wrote and the wall time [s]."""
+
+    spec: SweepSpec
+    out: Path
+    rows: list[dict]
+    computed_chunks: tuple[int, ...]
+    resumed_chunks: tuple[int, ...]
+    files: tuple[Path, ...]
+    wall_time: float
+
+    def summary(self) -> dict:
+        """Cases, falls, errors, recovery rate (outcome != fell), the predicted one-step recoverable
+        fraction and the agreement of prediction and simulation (over all cases and over the cases
+        that slipped); rates over the cases that ran (not errors), NaN when there are none."""
+        ok = [r for r in self.rows if r["outcome"] != "error"]
+        slipped = [r for r in ok if r["slips"]]
+        survived = [r["outcome"] != "fell" for r in ok]
+
+        def mean(values):
+            return float(np.mean(values)) if len(values) else math.nan
+
+        return {
+            "cases": len(self.rows),
+            "errors": len(self.rows) - len(ok),
+            "fell": sum(not s for s in survived),
+            "slipped": len(slipped),
+            "recovery_rate": mean(survived),
+            "predicted_rate": mean([r["predicted_one_step"] for r in ok]),
+            "agreement": mean([r["predicted_one_step"] == s for r, s in zip(ok, survived, strict=True)]),
+            "agreement_slipped": mean([r["predicted_one_step"] == (r["outcome"] != "fell") for r in slipped]),
+            "computed_cases": sum(len(_chunk_range(self.spec, k)) for k in self.computed_chunks),
+            "wall_time": self.wall_time,
+        }
+
+
+def chunk_path(out, spec: SweepSpec, k: int) -> Path:
+    """The file of chunk k of the spec: OUT/chunks/<hash>-<k>.csv."""
+    return Path(out) / CHUNKS / f"{spec.hash}-{k:06d}.csv"
+
+
+def _chunk_range(spec: SweepSpec, k: int) -> range:
+    return range(k * spec.chunk_size, min((k + 1) * spec.chunk_size, spec.n_cases))
+
+
+def _chunk_finished(path: Path, n_rows: int) -> bool:
+    """A chunk file counts as finished when it has the header and its number of rows (the file
+    is written atomically, so a partial file cannot exist; this guards against foreign files)."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            if f.readline() != _HEADER_LINE:
+                return False
+            return sum(1 for _ in csv.reader(f)) == n_rows
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return False
+
+
+def _check_target(out: Path, spec: SweepSpec, force: bool) -> None:
+    """FileExistsError if OUT/results.csv is a finished sweep of a different spec (unless force)."""
+    results = out / RESULTS
+    if not results.exists():
+        return
+    try:
+        old = json.loads((out / SPEC).read_text(encoding="utf-8"))["spec"]
+    except (OSError, ValueError, KeyError, TypeError):
+        old = None
+    if old == spec.to_dict():
+        return
+    if not force:
+        what = "an unknown sweep (no readable spec.json)" if old is None else "a different sweep"
+        raise FileExistsError(f"{results} holds {what}; pass --force to overwrite it")
+    results.unlink()
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C reaches the whole process group; only the parent handles it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out,
+    *,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    force: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    max_pending: int | None = None,
+    figures: bool = True,
+) -> SweepResult:
+    """Run every unfinished chunk of `spec`, write OUT/results.csv, OUT/spec.json and the map.
+
+    executor: any concurrent.futures.Executor (e.g. a Dask Client's `get_executor()`); it is
+    used, not shut down. Without one: `workers` local processes (default os.cpu_count(), the
+    'fork' context; 1 runs in this process). Chunk files of the spec already in OUT/chunks are
+    reused, not recomputed. FileExistsError if OUT/results.csv belongs to a different spec
+    (unless `force`). progress(done, total) is called with case counts as chunks finish.
+    max_pending bounds the chunks submitted at once (default 4 per local worker, 1024 for a given
+    executor).
+    """
+    if not isinstance(spec, SweepSpec):
+        raise ValueError(f"spec must be a SweepSpec, got {type(spec).__name__}")
+    if workers is not None:
+        workers = _integer("workers", workers, 1)
+    t0 = time.perf_counter()
+    try:
+        _engine(spec.engine)  # fail here, not in every worker
+    except ImportError as e:
+        raise ValueError(f"engine {spec.engine!r} cannot be loaded ({e}); choose another engine") from None
+    out = Path(out)
+    _check_target(out, spec, force)
+    atomic_write_text(out / SPEC, spec.to_json())
+    (out / CHUNKS).mkdir(parents=True, exist_ok=True)
+
+    cases = spec.cases()
+    n_chunks = math.ceil(len(cases) / spec.chunk_size)
+    resumed = [k for k in range(n_chunks) if _chunk_finished(chunk_path(out, spec, k), len(_chunk_range(spec, k)))]
+    todo = sorted(set(range(n_chunks)) - set(resumed))
+    done = sum(len(_chunk_range(spec, k)) for k in resumed)
+    if progress is not None:
+        progress(done, len(cases))
+
+    def finished(k: int, body: str) -> None:
+        nonlocal done
+        atomic_write_text(chunk_path(out, spec, k), _HEADER_LINE + body)
+        done += len(_chunk_range(spec, k))
+        if progress is not None:
+            progress(done, len(cases))
+
+    def chunk_cases(k: int) -> list[Case]:
+        r = _chunk_range(spec, k)
+        return cases[r.start : r.stop]
+
+    workers = workers or os.cpu_count() or 1
+    if executor is not None:
+        _run_on(executor, spec, todo, chunk_cases, finished, max_pending or 1024)
+    elif workers == 1 or len(todo) <= 1:
+        for k in todo:
+            finished(k, run_chunk(spec, chunk_cases(k)))
+    else:
+        pool = ProcessPoolExecutor(
+            max_workers=min(workers, len(todo)),
+            mp_context=multiprocessing.get_context("fork"),  # pydrake forks fine (DRAKE_NOTES 6)
+            initializer=_ignore_sigint,
+        )
+        try:
+            _run_on(pool, spec, todo, chunk_cases, finished, max_pending or 4 * workers)
+        except BaseException:
+            # Finished chunks are on disk; stop the rest now rather than after their chunks.
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+    parts = [_HEADER_LINE]
+    for k in range(n_chunks):
+        text = chunk_path(out, spec, k).read_text(encoding="utf-8")
+        parts.append(text[len(_HEADER_LINE) :])
+    results = atomic_write_text(out / RESULTS, "".join(parts))
+    rows = load_results(results)
+    files = [results, out / SPEC]
+    if figures:
+        from drake_slip import sweep_plots
+
+        files += sweep_plots.write_sweep_figures(rows, out, spec=spec)
+    return SweepResult(spec, out, rows, tuple(todo), tuple(resumed), tuple(files), time.perf_counter() - t0)
+
+
+def _run_on(executor: Executor, spec, todo, chunk_cases, finished, max_pending: int) -> None:
+    """Submit the chunks `todo` with at most max_pending in flight; `finished(k, body)` for each, as they end."""
+    queue, pending = list(reversed(todo)), {}
+    try:
+        while queue or pending:
+            while queue and len(pending) < max_pending:
+                k = queue.pop()
+                pending[executor.submit(run_chunk, spec, chunk_cases(k))] = k
+            complete, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(complete, key=pending.get):
+                finished(pending.pop(future), future.result())
+    except BaseException:
+        for future in pending:
+            future.cancel()
+        raise
+
+
+# ---------------------------------------------------------------------------------------------
+# Reporting
+
+
+def format_summary(result: SweepResult) -> str:
+    """A few lines for the terminal: cases, recovery rate, prediction agreement, wall time, files."""
+    s = result.summary()
+    resumed = s["cases"] - s["computed_cases"]
+    rate = f", {s['computed_cases'] / result.wall_time:.1f} cases/s" if s["computed_cases"] else ""
+    lines = [
+        f"sweep {result.spec.hash}: {s['cases']} cases ({s['computed_cases']} computed, {resumed} resumed) "
+        f"with the {result.spec.engine} engine in {result.wall_time:.1f} s{rate}",
+        f"recovery rate {_pct(s['recovery_rate'])} (outcome != fell; {s['fell']} fell, {s['slipped']} slipped"
+        + (f", {s['errors']} errors" if s["errors"] else "")
+        + ")",
+        f"predicted one-step recoverable {_pct(s['predicted_rate'])} (assuming the slip persists); "
+        f"agreement {_pct(s['agreement'])}, {_pct(s['agreement_slipped'])} over the cases that slipped",
+        "wrote " + ", ".join(str(p) for p in result.files),
+    ]
+    return "\n".join(lines)
+
+
+def _pct(x: float) -> str:
+    return "n/a" if math.isnan(x) else f"{100.0 * x:.1f}%"
+
+
+class ProgressBar:
+    """progress(done, total) as one updating line on a terminal: bar, cases, rate, time left.
+
+    Writes nothing unless the stream is a TTY (a log file gets no carriage returns)."""
+
+    def __init__(self, stream=None, width: int = 28):
+        self.stream = sys.stderr if stream is None else stream
+        self.width = width
+        self.enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._t0 = None
+        self._first = 0
+        self._shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if self._t0 is None:  # the first call counts the resumed cases
+            self._t0, self._first = now, done
+        fraction = done / total if total else 1.0
+        bar = "#" * round(self.width * fraction)
+        line = f"sweep [{bar:<{self.width}}] {done}/{total} cases {100 * fraction:3.0f}%"
+        elapsed, computed = now - self._t0, done - self._first
+        if computed > 0 and elapsed > 0:
+            speed = computed / elapsed
+            line += f"  {speed:.1f} cases/s  ETA {_duration((total - done) / speed)}"
+        self.stream.write("\r" + line + "\x1b[K")
+        self.stream.flush()
+        self._shown = True
+
+    def close(self) -> None:
+        """End the line (call once the sweep is done or interrupted)."""
+        if self._shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._shown = False
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    if seconds < 60:
+        return f"{seconds} s"
+    minutes, seconds = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes} min {seconds:02d} s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min"

@@ -1,0 +1,259 @@
+"""Maps of a sweep: the simulated recovery rate over (patch mu x reaction delay), prediction on top.
+
+matplotlib only, in the style of `plots`: the plot function takes `ax=None` and returns its
+artists; the file writer draws on bare `matplotlib.figure.Figure`s and writes each PNG atomically.
+
+A cell holds the cases whose (mu, reaction delay) fall in it, averaged over every other dimension
+of the sweep. Its colour is the simulated recovery rate (the fraction of cases with outcome !=
+fell); the dot at its centre is the analytic prediction in the same colour scale (the fraction of
+cases predicted one-step recoverable, assuming the slip persists); the dashed line is where the
+predicted fraction crosses 50 %. A dot that matches its cell means the closed forms predict the
+simulation there. Grids use their own values as cells; random samples are binned.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from drake_slip.hybrid import STEP_MODELS
+from drake_slip.outputs import atomic_write_bytes
+
+__all__ = ["MAP_FIGURE", "MapData", "RecoveryMapArtists", "map_data", "plot_recovery_map", "write_sweep_figures"]
+
+MAP_FIGURE = "recovery_map.png"
+CMAP = "RdYlGn"  # red: falls, green: recovers
+MAX_CATEGORIES = 24  # more distinct values than this on an axis are binned
+MIN_PER_CELL = 5  # binning aims at this many cases per cell on average
+TEXT_CELLS = 100  # cells are annotated with their rates up to this many
+_LABELS = {
+    "mu": r"patch friction $\mu$ [-]",
+    "reaction_delay": "reaction delay [s]",
+}
+_OTHER = (  # (column, label, unit) of the dimensions the map averages over
+    ("patch_offset", "patch offset", "m"),
+    ("patch_length", "patch length", "m"),
+    ("speed", "speed", "m/s"),
+    ("step_length", "step length", "m"),
+    ("u_max", "u_max", "m"),
+    ("max_step", "max step", "m"),
+)
+
+
+class MapData(NamedTuple):
+    """Cell centres and edges of both axes and per-cell statistics (arrays ny x nx, NaN where empty)."""
+
+    x_centers: np.ndarray
+    x_edges: np.ndarray
+    y_centers: np.ndarray
+    y_edges: np.ndarray
+    rate: np.ndarray  # simulated recovery rate (outcome != fell)
+    predicted: np.ndarray  # fraction predicted one-step recoverable (slip persists)
+    count: np.ndarray  # cases per cell (int)
+    binned: tuple[bool, bool]  # (x, y): binned (random sample) rather than one cell per value
+
+
+class RecoveryMapArtists(NamedTuple):
+    mesh: object  # QuadMesh of the simulated rate
+    dots: object  # PathCollection of the predicted fraction
+    contour: object | None  # the predicted 50 % line (None when it cannot be drawn)
+    texts: list  # per-cell annotations
+    data: MapData
+
+
+def _axis(values: np.ndarray, n_cases: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """(centres, edges, cell index of each value, binned) of one map axis."""
+    distinct = np.unique(values)
+    if len(distinct) <= MAX_CATEGORIES:
+        if len(distinct) == 1:
+            half = 0.5 * (abs(distinct[0]) * 0.2 or 0.02)
+            edges = np.array([distinct[0] - half, distinct[0] + half])
+        else:
+            mid = 0.5 * (distinct[1:] + distinct[:-1])
+            edges = np.concatenate(
+                [[distinct[0] - (mid[0] - distinct[0])], mid, [distinct[-1] + (distinct[-1] - mid[-1])]]
+            )
+        return distinct, edges, np.searchsorted(distinct, values), False
+    bins = int(np.clip(math.sqrt(n_cases / MIN_PER_CELL), 3, 10))  # 10 x 10 cells still hold their numbers
+    edges = np.linspace(distinct[0], distinct[-1], bins + 1)
+    index = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, bins - 1)
+    return 0.5 * (edges[1:] + edges[:-1]), edges, index, True
+
+
+def map_data(rows: list[dict], x: str = "mu", y: str = "reaction_delay") -> MapData:
+    """Per-cell recovery rate and predicted fraction over (x, y) of the rows that ran (not errors)."""
+    rows = [r for r in rows if r["outcome"] != "error"]
+    if not rows:
+        raise ValueError("rows must hold at least one case that ran (every case failed)")
+    xv = np.array([r[x] for r in rows], dtype=float)
+    yv = np.array([r[y] for r in rows], dtype=float)
+    survived = np.array([r["outcome"] != "fell" for r in rows], dtype=float)
+    predicted = np.array([bool(r["predicted_one_step"]) for r in rows], dtype=float)
+    xc, xe, xi, xb = _axis(xv, len(rows))
+    yc, ye, yi, yb = _axis(yv, len(rows))
+    shape = (len(yc), len(xc))
+    count = np.zeros(shape, dtype=int)
+    np.add.at(count, (yi, xi), 1)
+    sums = np.zeros(shape)
+    np.add.at(sums, (yi, xi), survived)
+    psums = np.zeros(shape)
+    np.add.at(psums, (yi, xi), predicted)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rate, pred = sums / count, psums / count
+    return MapData(xc, xe, yc, ye, rate, pred, count, (xb, yb))
+
+
+def plot_recovery_map(rows: list[dict], ax=None, *, title=True, colorbar: bool = True) -> RecoveryMapArtists:
+    """Simulated recovery rate over (patch mu x reaction delay), with the prediction on top."""
+    import matplotlib as mpl
+
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        ax = plt.figure(figsize=(7.0, 5.2), layout="constrained").add_subplot()
+    d = map_data(rows)
+    # The middle of RdYlGn: light enough for black text on every cell.
+    cmap = mpl.colors.ListedColormap(mpl.colormaps[CMAP](np.linspace(0.1, 0.9, 256)), name="sweep").with_extremes(
+        bad="#dddddd"
+    )
+    norm = mpl.colors.Normalize(0.0, 1.0)
+    mesh = ax.pcolormesh(
+        d.x_edges, d.y_edges, np.ma.masked_invalid(d.rate), cmap=cmap, norm=norm, edgecolors="white", linewidth=0.8
+    )
+    X, Y = np.meshgrid(d.x_centers, d.y_centers)
+    filled = d.count > 0
+    n_cells = d.rate.size
+    size = 110.0 if n_cells <= 60 else 55.0 if n_cells <= TEXT_CELLS else 18.0
+    dots = ax.scatter(
+        X[filled],
+        Y[filled],
+        c=d.predicted[filled],
+        cmap=cmap,
+        norm=norm,
+        s=size,
+        edgecolors="black",
+        linewidths=0.8,
+        zorder=3,
+    )
+    contour = None
+    if len(d.x_centers) >= 2 and len(d.y_centers) >= 2 and filled.all():
+        p = d.predicted
+        if p.min() < 0.5 < p.max():
+            contour = ax.contour(X, Y, p, levels=[0.5], colors="black", linestyles="--", linewidths=1.4, zorder=2)
+    texts = []
+    if n_cells <= TEXT_CELLS:
+        # The simulated rate above the dot, the predicted fraction (in italics) below it.
+        dy = np.diff(d.y_edges)
+        for j, i in zip(*np.nonzero(filled), strict=True):
+            x0, y0, h = d.x_centers[i], d.y_centers[j], dy[j]
+            common = {"ha": "center", "va": "center", "color": "black", "zorder": 4}
+            texts.append(ax.text(x0, y0 + 0.3 * h, f"{100 * d.rate[j, i]:.0f}%", fontsize=7.5, **common))
+            texts.append(
+                ax.text(x0, y0 - 0.3 * h, f"{100 * d.predicted[j, i]:.0f}%", fontsize=6.5, style="italic", **common)
+            )
+    ax.set_xlim(d.x_edges[0], d.x_edges[-1])
+    ax.set_ylim(d.y_edges[0], d.y_edges[-1])
+    ax.set_xlabel(_LABELS["mu"] + (" (binned)" if d.binned[0] else ""))
+    ax.set_ylabel(_LABELS["reaction_delay"] + (" (binned)" if d.binned[1] else ""))
+    for axis, centers, binned in ((ax.xaxis, d.x_centers, d.binned[0]), (ax.yaxis, d.y_centers, d.binned[1])):
+        if not binned and len(centers) <= 12:
+            axis.set_ticks(centers, [f"{c:g}" for c in centers])
+    if title is True:
+        ax.set_title(_default_title(rows))
+    elif title:
+        ax.set_title(str(title))
+    if colorbar:
+        cb = ax.figure.colorbar(mesh, ax=ax, shrink=0.9)
+        cb.set_label("fraction of cases: simulated (cells), predicted (dots)")
+    return RecoveryMapArtists(mesh, dots, contour, texts, d)
+
+
+def _default_title(rows: list[dict]) -> str:
+    models = sorted({r["step_model"] for r in rows})
+    return f"Recovery over patch friction and reaction delay, step model {', '.join(models)}"
+
+
+def _context(rows: list[dict]) -> str:
+    """The other dimensions, fixed or averaged over, in one line."""
+    parts = []
+    for column, label, unit in _OTHER:
+        values = sorted({r[column] for r in rows})
+        if len(values) == 1:
+            parts.append(f"{label} {values[0]:.3g} {unit}")
+        else:
+            parts.append(f"{label} {values[0]:.3g}-{values[-1]:.3g} {unit} (averaged)")
+    return "; ".join(parts)
+
+
+def _wrap(parts: list[str], width: int) -> str:
+    """Join parts with "; " into lines of at most `width` characters, never breaking inside a part."""
+    lines = [parts[0]]
+    for part in parts[1:]:
+        if len(lines[-1]) + 2 + len(part) > width:
+            lines[-1] += ";"
+            lines.append(part)
+        else:
+            lines[-1] += "; " + part
+    return "\n".join(lines)
+
+
+def _legend_handles() -> list:
+    return [
+        Patch(facecolor="#9ccf7e", edgecolor="white", label="cell colour: simulated recovery rate (outcome != fell)"),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            linestyle="",
+            markerfacecolor="#9ccf7e",
+            markeredgecolor="black",
+            markersize=8,
+            label="dot colour: predicted one-step recoverable fraction (assuming the slip persists)",
+        ),
+        Line2D([], [], color="black", linestyle="--", label="dashed: where the predicted fraction is 50 %"),
+        Line2D([], [], linestyle="", label="numbers: simulated rate (top), predicted fraction (bottom, italic)"),
+        Patch(facecolor="#dddddd", label="grey: no cases"),
+    ]
+
+
+def _save(fig: Figure, path: Path, dpi: float) -> Path:
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format="png", dpi=dpi)
+    finally:
+        fig.clear()
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def write_sweep_figures(rows: list[dict], out_dir, *, spec=None, dpi: float = 150) -> list[Path]:
+    """Write MAP_FIGURE into out_dir (one panel per step model); returns the paths. Nothing is
+    written when no case ran (every case failed)."""
+    ran = [r for r in rows if r["outcome"] != "error"]
+    if not ran:
+        return []
+    models = [m for m in STEP_MODELS if any(r["step_model"] == m for r in ran)]
+    fig = Figure(figsize=(6.4 * len(models) + 1.2, 6.6 if len(models) == 1 else 6.0), layout="constrained")
+    axes = fig.subplots(1, len(models), squeeze=False)[0]
+    for ax, model in zip(axes, models, strict=True):
+        subset = [r for r in ran if r["step_model"] == model]
+        artists = plot_recovery_map(subset, ax, title=f"step model {model} ({len(subset)} cases)", colorbar=False)
+    fig.colorbar(
+        artists.mesh, ax=list(axes), shrink=0.9, label="fraction of cases: simulated (cells), predicted (dots)"
+    )
+    head = "Recovery rate over patch friction x reaction delay"
+    context = _context(ran)
+    if spec is not None:
+        design = "grid" if spec.is_grid else f"random sample, seed {spec.seed}"
+        head += f": {len(rows)} cases ({design}), {spec.engine} engine"
+        context = f"{spec.duration:g} s simulated after the heel strike on the patch; " + context
+    fig.suptitle(head + "\n" + _wrap(context.split("; "), 100), fontsize=9.5)
+    ncol = 1 if len(models) == 1 else 2
+    fig.legend(handles=_legend_handles(), loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
+    return [_save(fig, Path(out_dir) / MAP_FIGURE, dpi)]

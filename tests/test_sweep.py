@@ -1,0 +1,488 @@
+"""Sweeps: specs expand to the right cases, rows match single runs, CSVs are deterministic and resumable."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import multiprocessing
+import subprocess
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_slip import Mode, analysis, sweep, sweep_plots
+from drake_slip.cli import main
+from drake_slip.exact import run_exact
+from drake_slip.scenarios import SCENARIOS, run_scenario
+from drake_slip.sweep import Span, SweepSpec
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+DRAKE_TIME_TOL = 1e-6  # [s]: Drake localizes witnesses to ~1e-9 s plus the 1e-7 integration accuracy
+SHORT = 0.8  # [s] after the heel strike on the patch: the slip, the recovery step and a step more
+# A small exact-engine study with uneven chunks (the last one short), used by several tests.
+SMALL = SweepSpec(
+    mu=Span(0.04, 0.24, 6), reaction_delay=(0.0, 0.1), max_step=(0.3, math.inf), duration=SHORT, chunk_size=5
+)
+
+
+def _fork_pool(n: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("fork"))
+
+
+def _bytes(out: Path) -> bytes:
+    return (out / sweep.RESULTS).read_bytes()
+
+
+def _chunk_mtimes(out: Path) -> dict[str, int]:
+    return {p.name: p.stat().st_mtime_ns for p in sorted((out / sweep.CHUNKS).iterdir())}
+
+
+def _cli(capsys, argv):
+    status = main(argv)
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+# ---------------------------------------------------------------------------------------------
+# Specs and cases
+
+
+def test_grid_expands_to_the_cartesian_product_in_dimension_order():
+    """A grid has one case per combination, the last dimension fastest, the rest at the paper-example's values."""
+    spec = SweepSpec(mu=(0.1, 0.2), reaction_delay=Span(0.0, 0.1, 3), step_model=("paper", "at_rest"))
+    cases = spec.cases()
+    assert spec.n_cases == len(cases) == 12
+    assert [c.index for c in cases] == list(range(12))
+    assert [(c.mu, c.reaction_delay, c.step_model) for c in cases[:4]] == [
+        (0.1, 0.0, "paper"),
+        (0.1, 0.0, "at_rest"),
+        (0.1, 0.05, "paper"),
+        (0.1, 0.05, "at_rest"),
+    ]
+    assert {(c.mu, c.reaction_delay, c.step_model) for c in cases} == {
+        (m, d, s) for m in (0.1, 0.2) for d in (0.0, 0.05, 0.1) for s in ("paper", "at_rest")
+    }
+    base = SCENARIOS["paper-example"]
+    for c in cases:
+        assert (c.speed, c.step_length, c.u_max, c.max_step) == (
+            base.gait.speed,
+            base.gait.step_length,
+            base.params.u_max,
+            base.policy.max_step_length,
+        )
+
+
+def test_random_sample_is_seeded_uniform_within_ranges_and_independent_per_dimension():
+    """N draws, inside each range or among the listed values; the same seed repeats them, another
+    seed does not, and changing one dimension's range leaves the other dimensions' draws alone."""
+    spec = SweepSpec(samples=400, seed=3, mu=Span(0.05, 0.25), speed=Span(0.8, 1.2), step_model=("paper", "at_rest"))
+    cases = spec.cases()
+    assert len(cases) == spec.n_cases == 400
+    mu = np.array([c.mu for c in cases])
+    assert mu.min() >= 0.05 and mu.max() < 0.25
+    assert abs(mu.mean() - 0.15) < 0.01  # 5 standard errors of a uniform mean (0.0029)
+    assert {c.step_model for c in cases} == {"paper", "at_rest"}
+    assert {c.reaction_delay for c in cases} == {0.0}
+    assert spec.cases() == cases
+    assert SweepSpec(samples=400, seed=4, mu=Span(0.05, 0.25)).cases() != cases
+    wider = dataclasses.replace(spec, speed=Span(0.5, 1.5)).cases()
+    assert [c.mu for c in wider] == [c.mu for c in cases]
+    assert [c.speed for c in wider] != [c.speed for c in cases]
+
+
+def test_spec_round_trips_through_spec_json_and_its_hash_tracks_its_content():
+    """from_dict(to_dict) is the same spec with the same hash; any change of content changes the hash."""
+    for spec in (SMALL, SweepSpec(samples=20, seed=5, mu=Span(0.05, 0.25))):
+        data = json.loads(spec.to_json())
+        assert data["hash"] == spec.hash and data["cases"] == spec.n_cases
+        assert set(data["columns"]) == set(sweep.HEADER)
+        again = SweepSpec.from_dict(data["spec"])
+        assert again == spec and again.hash == spec.hash
+    assert dataclasses.replace(SMALL, duration=1.0).hash != SMALL.hash
+    assert dataclasses.replace(SMALL, chunk_size=6).hash != SMALL.hash
+    # A grid has no randomness: its seed is not part of its identity.
+    assert dataclasses.replace(SMALL, seed=9).hash == SMALL.hash
+
+
+def test_the_case_at_the_default_values_is_the_paper_example():
+    """Every dimension at its default and 4.8 s after the heel strike gives exactly SCENARIOS['paper-example']."""
+    spec = SweepSpec(duration=4.8)
+    (case,) = spec.cases()
+    config = sweep.case_config(spec, case)
+    base = SCENARIOS["paper-example"]
+    same = dataclasses.replace(config, name=base.name, description=base.description)
+    assert same == base
+
+
+def test_the_patch_lies_under_the_chosen_foothold_for_any_gait():
+    """The heel strike onto the patch lands patch_offset past its start, at the nominal time, for other gaits too."""
+    spec = SweepSpec(speed=(0.7, 1.3), step_length=(0.45, 0.7), patch_offset=(0.05, 0.3), mu=0.05, duration=0.3)
+    for case in spec.cases():
+        config = sweep.case_config(spec, case)
+        result = run_exact(config)
+        strikes = result.events_of("heel_strike")
+        assert len(strikes) >= sweep.FOOTHOLD
+        strike = strikes[sweep.FOOTHOLD - 1]
+        ((x_start, _, mu),) = config.terrain.patches
+        assert strike["after"]["x_f"] - x_start == pytest.approx(case.patch_offset, abs=1e-9)
+        assert config.terrain.mu_at(strike["after"]["x_f"]) == mu == case.mu
+        assert strike["t"] == pytest.approx(sweep.FOOTHOLD * case.step_length / case.speed, abs=1e-6)
+        assert all(s["after"]["x_f"] < x_start for s in strikes[: sweep.FOOTHOLD - 1])
+
+
+@pytest.mark.parametrize(
+    ("field", "change"),
+    [
+        ("mu", {"mu": -0.1}),
+        ("mu", {"mu": Span(0.1, 0.2)}),  # a grid range needs a count
+        ("patch_offset", {"patch_offset": (0.1, 0.5)}),  # not < patch_length: the heel would miss the patch
+        ("patch_offset", {"patch_offset": 0.0}),  # on the patch edge: rounding may land the heel off it
+        ("patch_length", {"patch_length": 0.0}),
+        ("speed", {"speed": (1.0, 0.0)}),
+        ("step_length", {"step_length": 1.3}),  # half a step beyond the leg reach
+        ("reaction_delay", {"reaction_delay": Span(-0.1, 0.1, 3)}),
+        ("u_max", {"u_max": math.nan}),
+        ("max_step", {"max_step": 0.0}),
+        ("step_model", {"step_model": ("paper", "sliding")}),
+        ("step_model", {"step_model": Span(0.0, 1.0, 2)}),
+        ("samples", {"samples": 0}),
+        ("seed", {"seed": -1}),
+        ("duration", {"duration": 0.0}),
+        ("engine", {"engine": "euler"}),
+        ("chunk_size", {"chunk_size": 0}),
+        ("mu", {"mu": ()}),
+        ("speed", {"speed": "fast"}),
+    ],
+)
+def test_bad_specs_raise_value_error_naming_the_field(field, change):
+    """A bad value raises ValueError whose message starts with the field's name."""
+    with pytest.raises(ValueError, match=rf"^{field}\b"):
+        SweepSpec(**change)
+
+
+# ---------------------------------------------------------------------------------------------
+# Rows
+
+
+def test_rows_report_the_slip_onset_and_the_labelled_prediction(tmp_path):
+    """The paper-example case slips forward at the heel strike in the fall-prone region and recovers;
+    its prediction is analysis' one_step_recoverable of that state; a grippy patch gives no slip."""
+    spec = SweepSpec(mu=(0.10, 0.5), reaction_delay=(0.0, 0.2), max_step=0.3, duration=SHORT)
+    rows = sweep.run_sweep(spec, tmp_path, workers=1, figures=False).rows
+    slipped = rows[0]
+    assert (slipped["mu"], slipped["reaction_delay"]) == (0.10, 0.0)
+    assert slipped["outcome"] == "recovered" and slipped["recovery_steps"] >= 1
+    assert slipped["slip_mode"] == "slip-forward" and slipped["slip_mu"] == 0.10
+    assert slipped["slip_t"] == pytest.approx(slipped["t_patch"], abs=1e-9)
+    assert slipped["predicted_region"] == "fall_prone"
+    p = dataclasses.replace(SCENARIOS["paper-example"].params)
+    for row in rows[:2]:
+        expected = analysis.one_step_recoverable(
+            row["slip_delta"],
+            row["slip_delta_dot"],
+            p,
+            Mode.SLIP_FORWARD,
+            row["mu"],
+            delay=row["reaction_delay"],
+            max_step=row["max_step"],
+            u_r=p.u_max,
+            margin=SCENARIOS["paper-example"].policy.step_margin,
+        )
+        assert row["predicted_one_step"] is expected
+    assert rows[0]["predicted_one_step"] and not rows[1]["predicted_one_step"]  # the step grows with the delay
+    for grippy in rows[2:]:
+        assert grippy["outcome"] == "walking" and grippy["slips"] == 0
+        assert grippy["slip_t"] is None and grippy["predicted_region"] is None
+        assert grippy["predicted_one_step"] is True  # nothing to recover from
+
+
+def test_drake_sweep_rows_equal_running_each_case_alone(tmp_path):
+    """A tiny sweep with the Drake engine on two processes gives the rows of run_scenario on each case, one by one."""
+    spec = SweepSpec(mu=(0.10, 0.16), duration=SHORT, engine="drake", chunk_size=1)
+    result = sweep.run_sweep(spec, tmp_path, workers=2, figures=False)
+    assert result.computed_chunks == (0, 1)
+    alone = [sweep.case_row(spec, c, run_scenario(sweep.case_config(spec, c))) for c in spec.cases()]
+    assert result.rows == [{name: row.get(name) for name in sweep.HEADER} for row in alone]
+    assert [r["outcome"] for r in result.rows] == ["recovered", "recovered"]
+    assert (tmp_path / sweep.RESULTS).read_text() == sweep._csv_lines(alone, header=True)
+    # Cross-check: the exact engine tells the same story (event times agree to the integration accuracy).
+    exact = sweep.run_sweep(dataclasses.replace(spec, engine="exact"), tmp_path / "exact", workers=1, figures=False)
+    for d, e in zip(result.rows, exact.rows, strict=True):
+        for key in ("outcome", "steps", "recovery_steps", "slips", "slip_mode", "predicted_region"):
+            assert d[key] == e[key], key
+        assert d["slip_t"] == pytest.approx(e["slip_t"], abs=DRAKE_TIME_TOL)
+
+
+def test_case_failures_become_error_rows_not_a_failed_sweep():
+    """A case whose engine raises is recorded with outcome 'error' and the message; the others still run."""
+    (case,) = SweepSpec().cases()
+    row = sweep.case_row(SweepSpec(), case, RuntimeError("event chattering"))
+    assert row["outcome"] == "error" and row["termination"] == "RuntimeError: event chattering"
+    text = sweep._csv_lines([row])
+    assert text.count("\n") == 1 and ",error," in text
+
+
+# ---------------------------------------------------------------------------------------------
+# Determinism, resuming, executors
+
+
+def test_results_are_byte_identical_for_any_worker_count(tmp_path):
+    """The same spec gives the same results.csv bytes in this process, on 1 and on 2 worker processes."""
+    spec = SweepSpec(
+        samples=23, seed=11, mu=Span(0.03, 0.3), reaction_delay=Span(0.0, 0.2), duration=SHORT, chunk_size=4
+    )
+    sweep.run_sweep(spec, tmp_path / "serial", workers=1, figures=False)
+    with _fork_pool(1) as pool:
+        sweep.run_sweep(spec, tmp_path / "one", executor=pool, figures=False)
+    with _fork_pool(2) as pool:
+        sweep.run_sweep(spec, tmp_path / "two", executor=pool, figures=False)
+    sweep.run_sweep(spec, tmp_path / "default", figures=False)  # os.cpu_count() processes
+    reference = _bytes(tmp_path / "serial")
+    assert reference.count(b"\n") == 24
+    for name in ("one", "two", "default"):
+        assert _bytes(tmp_path / name) == reference, name
+
+
+def test_resume_recomputes_only_the_missing_chunk(tmp_path, monkeypatch):
+    """After deleting one chunk file, a rerun computes that chunk alone (one call, the other files
+    untouched) and writes the same results.csv."""
+    first = sweep.run_sweep(SMALL, tmp_path, workers=2, figures=False)
+    n_chunks = math.ceil(SMALL.n_cases / SMALL.chunk_size)
+    assert first.computed_chunks == tuple(range(n_chunks)) and first.resumed_chunks == ()
+    reference, mtimes = _bytes(tmp_path), _chunk_mtimes(tmp_path)
+    missing = sweep.chunk_path(tmp_path, SMALL, 2)
+    missing.unlink()
+
+    calls = []
+    original = sweep.run_chunk
+
+    def counting(spec, cases):
+        calls.append([c.index for c in cases])
+        return original(spec, cases)
+
+    monkeypatch.setattr(sweep, "run_chunk", counting)
+    again = sweep.run_sweep(SMALL, tmp_path, workers=1, figures=False)
+    assert calls == [list(range(10, 15))]
+    assert again.computed_chunks == (2,)
+    assert again.resumed_chunks == tuple(k for k in range(n_chunks) if k != 2)
+    after = _chunk_mtimes(tmp_path)
+    assert {k: v for k, v in after.items() if k != missing.name} == {
+        k: v for k, v in mtimes.items() if k != missing.name
+    }
+    assert _bytes(tmp_path) == reference
+
+
+def test_an_interrupted_sweep_keeps_its_finished_chunks_and_resumes(tmp_path, monkeypatch):
+    """Ctrl-C after two chunks leaves those two chunk files and no results.csv; the rerun computes
+    only the rest and gives the bytes of an uninterrupted run."""
+    sweep.run_sweep(SMALL, tmp_path / "whole", workers=1, figures=False)
+    original, calls = sweep.run_chunk, []
+
+    def interrupted(spec, cases):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(cases[0].index)
+        return original(spec, cases)
+
+    monkeypatch.setattr(sweep, "run_chunk", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(SMALL, tmp_path / "cut", workers=1, figures=False)
+    assert len(list((tmp_path / "cut" / sweep.CHUNKS).iterdir())) == 2
+    assert not (tmp_path / "cut" / sweep.RESULTS).exists()
+    monkeypatch.setattr(sweep, "run_chunk", original)
+    resumed = sweep.run_sweep(SMALL, tmp_path / "cut", workers=2, figures=False)
+    assert resumed.resumed_chunks == (0, 1)
+    assert _bytes(tmp_path / "cut") == _bytes(tmp_path / "whole")
+
+
+def test_dask_local_cluster_gives_the_identical_csv(tmp_path, capsys):
+    """A Dask LocalCluster (2 worker processes, bound to 127.0.0.1) writes the bytes of a local run,
+    through the API and through `drake-slip sweep --scheduler ADDRESS`."""
+    from distributed import Client, LocalCluster
+
+    sweep.run_sweep(SMALL, tmp_path / "local", workers=1, figures=False)
+    cli_spec = SweepSpec(mu=(0.05, 0.1), reaction_delay=(0.0, 0.1), duration=0.5, chunk_size=1)
+    sweep.run_sweep(cli_spec, tmp_path / "cli-local", workers=1, figures=False)
+    with (
+        LocalCluster(
+            processes=True, n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        assert all(address.startswith("tcp://127.0.0.1:") for address in client.nthreads())
+        result = sweep.run_sweep(SMALL, tmp_path / "dask", executor=client.get_executor(), figures=False)
+        argv = ["sweep", "--out", str(tmp_path / "cli-dask"), "--mu", "0.05,0.1", "--delay", "0,0.1"]
+        argv += ["--duration", "0.5", "--chunk-size", "1", "--scheduler", cluster.scheduler_address]
+        status, stdout, err = _cli(capsys, argv)
+    assert len(result.computed_chunks) == math.ceil(SMALL.n_cases / SMALL.chunk_size)
+    assert _bytes(tmp_path / "dask") == _bytes(tmp_path / "local")
+    assert status == 0, err
+    assert "4 cases (4 computed" in stdout
+    assert _bytes(tmp_path / "cli-dask") == _bytes(tmp_path / "cli-local")
+
+
+def test_a_finished_sweep_of_another_spec_is_never_overwritten_without_force(tmp_path):
+    """Rerunning the same spec is fine; another spec into the same folder raises FileExistsError
+    unless force, which replaces results.csv and spec.json."""
+    sweep.run_sweep(SMALL, tmp_path, workers=1, figures=False)
+    sweep.run_sweep(SMALL, tmp_path, workers=1, figures=False)
+    other = dataclasses.replace(SMALL, mu=(0.1,))
+    with pytest.raises(FileExistsError, match="different sweep.*--force"):
+        sweep.run_sweep(other, tmp_path, workers=1, figures=False)
+    assert json.loads((tmp_path / sweep.SPEC).read_text())["hash"] == SMALL.hash
+    sweep.run_sweep(other, tmp_path, workers=1, figures=False, force=True)
+    assert json.loads((tmp_path / sweep.SPEC).read_text())["hash"] == other.hash
+    assert len(sweep.load_results(tmp_path / sweep.RESULTS)) == other.n_cases
+
+
+# ---------------------------------------------------------------------------------------------
+# Map, progress, CLI
+
+
+def test_map_cells_average_outcomes_and_predictions_over_the_other_dimensions():
+    """Each (mu, delay) cell holds the fraction of its rows that did not fall and that were predicted recoverable."""
+
+    def row(mu, delay, outcome, predicted):
+        return {"mu": mu, "reaction_delay": delay, "outcome": outcome, "predicted_one_step": predicted}
+
+    rows = [
+        row(0.1, 0.0, "recovered", True),
+        row(0.1, 0.0, "fell", True),
+        row(0.1, 0.1, "fell", False),
+        row(0.2, 0.0, "walking", True),
+        row(0.2, 0.1, "recovered", False),
+        row(0.2, 0.1, "error", None),  # not counted
+    ]
+    d = sweep_plots.map_data(rows)
+    np.testing.assert_array_equal(d.x_centers, [0.1, 0.2])
+    np.testing.assert_array_equal(d.y_centers, [0.0, 0.1])
+    np.testing.assert_array_equal(d.count, [[2, 1], [1, 1]])
+    np.testing.assert_array_equal(d.rate, [[0.5, 1.0], [0.0, 1.0]])
+    np.testing.assert_array_equal(d.predicted, [[1.0, 1.0], [0.0, 0.0]])
+    assert d.binned == (False, False)
+
+
+def test_map_png_is_written_with_the_prediction_on_top(tmp_path):
+    """run_sweep writes recovery_map.png (a PNG), with one dot per cell and the predicted 50 % line."""
+    spec = SweepSpec(mu=Span(0.03, 0.15, 5), reaction_delay=(0.0, 0.1, 0.2), max_step=0.35, duration=SHORT)
+    result = sweep.run_sweep(spec, tmp_path, workers=1)
+    path = tmp_path / sweep_plots.MAP_FIGURE
+    assert path in result.files and path.read_bytes().startswith(PNG_MAGIC)
+    from matplotlib.figure import Figure
+
+    artists = sweep_plots.plot_recovery_map(result.rows, Figure().add_subplot())
+    assert len(artists.dots.get_offsets()) == 15
+    assert artists.contour is not None
+    np.testing.assert_array_equal(artists.data.count, np.ones((3, 5)))
+
+
+def test_progress_bar_is_one_updating_line_on_a_tty_and_silent_otherwise():
+    """On a TTY every update rewrites one line (carriage return, no newline until close); elsewhere nothing."""
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, log = Tty(), io.StringIO()
+    for stream in (tty, log):
+        bar = sweep.ProgressBar(stream)
+        for done in (10, 20, 40):
+            bar(done, 40)
+        bar.close()
+    assert log.getvalue() == ""
+    text = tty.getvalue()
+    assert text.count("\r") == 3 and text.count("\n") == 1 and text.endswith("\n")
+    assert "40/40 cases" in text and "100%" in text
+
+
+def test_cli_writes_results_spec_and_map_and_prints_a_summary(tmp_path, capsys):
+    """drake-slip sweep writes results.csv (one row per case), spec.json and the map, and prints the summary."""
+    out = tmp_path / "study"
+    argv = ["sweep", "--out", str(out), "--mu", "0.05:0.2:4", "--delay", "0,0.1", "--max-step", "0.3,inf"]
+    status, stdout, err = _cli(capsys, [*argv, "--duration", str(SHORT), "--workers", "2"])
+    assert status == 0, err
+    rows = sweep.load_results(out / sweep.RESULTS)
+    assert len(rows) == 16
+    spec = json.loads((out / sweep.SPEC).read_text())
+    assert spec["spec"]["dimensions"]["max_step"] == [0.3, "inf"] and spec["cases"] == 16
+    assert (out / sweep_plots.MAP_FIGURE).read_bytes().startswith(PNG_MAGIC)
+    for words in ("16 cases", "recovery rate", "agreement", "cases/s", "results.csv"):
+        assert words in stdout
+    status, stdout, _ = _cli(capsys, [*argv, "--duration", str(SHORT), "--workers", "1"])
+    assert status == 0 and "0 computed, 16 resumed" in stdout
+
+
+def test_cli_random_sample_needs_a_seed_only_with_samples(tmp_path, capsys):
+    """--samples N --seed S draws N cases; the same command twice gives the same CSV."""
+    argv = ["sweep", "--samples", "12", "--seed", "4", "--mu", "0.03:0.3", "--delay", "0:0.2", "--duration", "0.5"]
+    for name in ("a", "b"):
+        status, _, err = _cli(capsys, [*argv, "--out", str(tmp_path / name), "--workers", "1"])
+        assert status == 0, err
+    assert _bytes(tmp_path / "a") == _bytes(tmp_path / "b")
+    assert len(sweep.load_results(tmp_path / "a" / sweep.RESULTS)) == 12
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--mu", "-0.1"],
+        ["--mu", "0.1:0.2"],  # a grid range needs a count
+        ["--mu", "a,b"],
+        ["--delay", "0:0.1:x"],
+        ["--speed", "0"],
+        ["--step-model", "paper,skate"],
+        ["--patch-offset", "0.5"],
+        ["--samples", "0"],
+        ["--seed", "1"],  # without --samples
+        ["--grid", "--samples", "5"],
+        ["--workers", "0"],
+        ["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+        ["--engine", "rk4"],
+        ["--duration", "nan"],
+        ["--chunk-size", "0"],
+        ["--frobnicate"],
+    ],
+)
+def test_cli_refuses_bad_input_in_one_line(tmp_path, capsys, argv):
+    """Every bad value prints one line `drake-slip: error: ...`, exits 2 and writes nothing."""
+    out = tmp_path / "never"
+    status, stdout, err = _cli(capsys, ["sweep", "--out", str(out), *argv])
+    assert status == 2
+    assert stdout == ""
+    assert err.startswith("drake-slip: error: ") and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_cli_refuses_to_overwrite_a_different_sweep_without_force(tmp_path, capsys):
+    """A second, different sweep into the same --out fails in one line; --force replaces it."""
+    base = ["sweep", "--out", str(tmp_path), "--duration", "0.5", "--workers", "1"]
+    assert _cli(capsys, [*base, "--mu", "0.1,0.2"])[0] == 0
+    status, _, err = _cli(capsys, [*base, "--mu", "0.1"])
+    assert status == 2 and "--force" in err and err.count("\n") == 1
+    status, _, err = _cli(capsys, [*base, "--mu", "0.1", "--force"])
+    assert status == 0, err
+    assert len(sweep.load_results(tmp_path / sweep.RESULTS)) == 1
+
+
+def test_bench_sweep_prints_its_table():
+    """benchmarks/bench_sweep.py with a tiny --cases exits 0 and prints every row, PASS/MISS on the targets."""
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_sweep.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--cases", "24", "--repeats", "1", "--chunk-size", "6"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert any(line.startswith("benchmark (median)") for line in lines), done.stdout
+    for name in ("throughput, serial", "throughput, 2 processes", "speed-up", "parallel efficiency", "projected time"):
+        (row,) = [line for line in lines if line.startswith(name)]
+        if name in ("parallel efficiency", "projected time"):
+            assert row.split()[-1] in ("PASS", "MISS"), row
