@@ -132,6 +132,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     dg.add_argument("--force", action="store_true", help="overwrite existing files")
     dg.set_defaults(run=_diagram)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="a recoverability study over many slip conditions (CSV, spec, maps)",
+        description="Run the paper-example walk over many slip conditions: one row per case in results.csv, "
+        "the spec in spec.json, the recovery map in recovery_map.png. Rerunning into --out resumes.",
+    )
+    sw.add_argument("--out", required=True, help="output folder: results.csv, spec.json, recovery_map.png, chunks/")
+    design = sw.add_mutually_exclusive_group()
+    design.add_argument("--grid", action="store_true", help="every combination of the values (the default)")
+    design.add_argument("--samples", type=int, default=None, help="a seeded random sample of N cases instead")
+    sw.add_argument("--seed", type=int, default=None, help="seed of --samples (default 0)")
+    values = "V or V1,V2,... or LOW:HIGH:NUM (LOW:HIGH with --samples); default: the paper-example's"
+    sw.add_argument("--mu", metavar="V", help=f"patch friction coefficient [-]: {values}")
+    sw.add_argument(
+        "--delay",
+        "--reaction-delay",
+        dest="reaction_delay",
+        metavar="V",
+        help=f"reaction delay [s]: {values}",
+    )
+    sw.add_argument("--speed", metavar="V", help=f"walking speed [m/s]: {values}")
+    sw.add_argument("--step-length", metavar="V", help=f"nominal step length [m]: {values}")
+    sw.add_argument("--u-max", metavar="V", help=f"ankle CoP offset bound [m]: {values}")
+    sw.add_argument("--max-step", metavar="V", help=f"longest recovery step [m], inf for none: {values}")
+    sw.add_argument("--step-model", metavar="V", help="paper and/or at_rest, comma-separated (default paper)")
+    sw.add_argument("--patch-offset", metavar="V", help=f"how far past the patch start the heel lands [m]: {values}")
+    sw.add_argument("--patch-length", metavar="V", help=f"patch length [m]: {values}")
+    sw.add_argument("--duration", type=_finite, default=None, help="time after the heel strike on the patch [s] (3)")
+    sw.add_argument("--engine", choices=("exact", "drake"), default="exact", help="closed form (default) or Drake")
+    sw.add_argument("--chunk-size", type=int, default=None, help="cases per chunk file [-] (default 50)")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per CPU)")
+    where.add_argument("--scheduler", default=None, help="run on this Dask scheduler (ADDRESS, e.g. tcp://host:8786)")
+    sw.add_argument("--force", action="store_true", help="overwrite a finished sweep of a different spec in --out")
+    sw.set_defaults(run=_sweep)
     return parser
 
 
@@ -237,7 +273,7 @@ def _classify(args) -> int:
     if "slip_verdict" in report:
         sv = report["slip_verdict"]
         lines.append(
-            f"slip verdict    {sv['slip_region']} assuming the slip persists; with the foot at {sv['foot_velocity']} m/s "
+            f"slip verdict    {sv['slip_region']} if the slip persists; with the foot at {sv['foot_velocity']} m/s "
             f"the slide stops after {sv['slip_end_time']:.4f} s and the hybrid outcome is {sv['hybrid_region']}: "
             f"{'holds' if sv['holds'] else 'does NOT hold'} (holds from |x_f_dot| >= {sv['min_foot_speed']:.4f} m/s)"
         )
@@ -346,6 +382,51 @@ def _diagram(args) -> int:
         diagram, _ = build_for(DIAGRAM_CONFIGURATIONS[name])
         atomic_write_bytes(path, render_svg(diagram))
         print(f"wrote {path}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from drake_slip import sweep
+
+    if args.seed is not None and args.samples is None:
+        raise UsageError("--seed needs --samples N (a grid has no randomness)")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    fields = {}
+    for name in sweep.DIMENSIONS:
+        text = getattr(args, name)
+        if text is not None:
+            flag = "--" + ("delay" if name == "reaction_delay" else name.replace("_", "-"))
+            fields[name] = sweep.parse_values(text, name=flag, strings=name == "step_model")
+    options = {"duration": args.duration, "chunk_size": args.chunk_size, "seed": args.seed}
+    spec = sweep.SweepSpec(
+        **fields, **{k: v for k, v in options.items() if v is not None}, samples=args.samples, engine=args.engine
+    )
+    client = executor = None
+    if args.scheduler is not None:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise UsageError("--scheduler needs Dask: pip install 'drake-slip[dask]'") from None
+        try:
+            client = Client(args.scheduler, timeout=10)
+        except (OSError, TimeoutError) as e:
+            raise UsageError(f"cannot reach the Dask scheduler {args.scheduler}: {e}") from None
+        executor = client.get_executor(pure=False)
+    progress = sweep.ProgressBar(sys.stderr)
+    try:
+        result = sweep.run_sweep(
+            spec, args.out, executor=executor, workers=args.workers, force=args.force, progress=progress
+        )
+    except KeyboardInterrupt:
+        progress.close()
+        print("drake-slip: finished chunks are kept; rerun the same command to resume", file=sys.stderr)
+        raise
+    finally:
+        progress.close()
+        if client is not None:
+            client.close()
+    print(sweep.format_summary(result))
     return 0
 
 
