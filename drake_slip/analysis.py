@@ -29,6 +29,7 @@ import numpy as np
 from drake_slip.labels import Mode, Region
 from drake_slip.params import WalkerParams
 from drake_slip.validation import (
+    real_array,
     require_finite,
     require_finite_array,
     require_nonnegative,
@@ -94,6 +95,22 @@ def _mode(mode):
     return arr
 
 
+def _broadcast(**arrays) -> None:
+    """ValueError naming the arguments unless their shapes broadcast together (numpy's own message
+    names none of them)."""
+    shapes = {}
+    for name, a in arrays.items():
+        shape = getattr(a, "shape", None)  # np.shape would make an array of every Python scalar
+        shapes[name] = shape if shape is not None else (() if isinstance(a, (float, int)) else np.shape(a))
+    if len(set(shapes.values()) - {()}) <= 1:  # the usual case, without numpy's slower general check
+        return
+    try:
+        np.broadcast_shapes(*shapes.values())
+    except ValueError:
+        listed = ", ".join(f"{name} {shape}" for name, shape in shapes.items() if shape != ())
+        raise ValueError(f"array arguments must have one shape (or broadcast together), got shapes {listed}") from None
+
+
 def _mu(mu):
     return require_nonnegative("mu", mu) if _is_scalar(mu) else require_nonnegative_array("mu", mu)
 
@@ -157,8 +174,10 @@ def omega(p: WalkerParams, mode) -> float | np.ndarray:
 def pivot_offset(p: WalkerParams, mode, mu, u_r=0.0):
     """c = k + r1 u_r [m]: the mode's saddle (effective pivot) sits at delta = -c, delta_dot = 0."""
     p = _params(p)
-    _, k = _omega_k(p, _mode(mode), _mu(mu))
-    return k + p.r1 * _real("u_r", u_r)
+    mode, mu, u = _mode(mode), _mu(mu), _real("u_r", u_r)
+    _broadcast(mode=mode, mu=mu, u_r=u)
+    _, k = _omega_k(p, mode, mu)
+    return k + p.r1 * u
 
 
 def divergent_margin(delta, delta_dot, p: WalkerParams, mode, mu, u_r=0.0):
@@ -167,11 +186,14 @@ def divergent_margin(delta, delta_dot, p: WalkerParams, mode, mu, u_r=0.0):
     m(t) = m(0) exp(omega t) under constant u_r (MODEL.md 2): m > 0 ends moving forward past the
     foot, m < 0 falls back behind it, m = 0 creeps to the saddle.
     """
-    if _scalars(delta, delta_dot, mu, u_r) and isinstance(mode, Mode) and mu >= 0.0:  # the control loop
-        return _margin(delta, delta_dot, p, mode, mu, u_r)
+    if _scalars(delta, delta_dot, mu, u_r) and isinstance(mode, Mode) and mu >= 0.0 and type(p) is WalkerParams:
+        return _margin(delta, delta_dot, p, mode, mu, u_r)  # the control loop
     p = _params(p)
-    w, k = _omega_k(p, _mode(mode), _mu(mu))
-    return _real("delta", delta) + _real("delta_dot", delta_dot) / w + k + p.r1 * _real("u_r", u_r)
+    mode, mu = _mode(mode), _mu(mu)
+    d, v, u = _real("delta", delta), _real("delta_dot", delta_dot), _real("u_r", u_r)
+    _broadcast(delta=d, delta_dot=v, mode=mode, mu=mu, u_r=u)
+    w, k = _omega_k(p, mode, mu)
+    return d + v / w + k + p.r1 * u
 
 
 def _margin(delta: float, delta_dot: float, p: WalkerParams, mode: Mode, mu: float, u_r: float) -> float:
@@ -204,14 +226,27 @@ def region_from_margin(m_rs, p: WalkerParams):
     stable iff m_rs > 0, fall_prone iff m_rs <= -r1 u_max (i.e. m_rf <= 0), recoverable between.
     A Region for a scalar, an int8 array otherwise.
     """
-    a = p.r1 * p.u_max
-    if type(m_rs) is float:
+    if type(m_rs) is float and type(p) is WalkerParams:  # the control loop
+        a = p.r1 * p.u_max
         if m_rs <= -a:
             return Region.FALL_PRONE
-        return Region.RECOVERABLE if m_rs <= 0.0 else Region.STABLE
+        if m_rs <= 0.0:
+            return Region.RECOVERABLE
+        if m_rs > 0.0:
+            return Region.STABLE
+        raise ValueError("m_rs must not be NaN (it would read as stable)")  # NaN compares False
+    p = _params(p)
+    m_rs = real_array("m_rs", m_rs)
+    if np.isnan(m_rs).any():
+        raise ValueError("m_rs must not be NaN (it would read as stable)")
+    return _region(m_rs, p.r1 * p.u_max)
+
+
+def _region(m_rs: np.ndarray, a: float):
+    """region_from_margin on a checked margin array (+-inf allowed: an overflowed margin keeps its sign)."""
     region = np.less_equal(m_rs, 0.0).astype(np.int8)
     region += np.less_equal(m_rs, -a)
-    return Region(int(region)) if region.ndim == 0 else region
+    return Region(int(region)) if region.ndim == 0 else region  # a Region for 0-d input
 
 
 def classify(delta, delta_dot, p: WalkerParams, mode, mu):
@@ -227,20 +262,21 @@ def classify(delta, delta_dot, p: WalkerParams, mode, mu):
     delta [m], delta_dot [m/s], mu [-] broadcast together; mode is a Mode (or a label) or an int
     array of Mode values.
     """
-    if _scalars(delta, delta_dot, mu) and isinstance(mode, Mode) and mu >= 0.0:
+    if _scalars(delta, delta_dot, mu) and isinstance(mode, Mode) and mu >= 0.0 and type(p) is WalkerParams:
         return region_from_margin(_margin(delta, delta_dot, p, mode, mu, 0.0), p)
     p = _params(p)
     mode = _mode(mode)
     mu = _mu(mu)
-    d = np.asarray(delta, dtype=float)
-    v = np.asarray(delta_dot, dtype=float)
+    d = real_array("delta", delta)
+    v = real_array("delta_dot", delta_dot)
+    _broadcast(delta=d, delta_dot=v, mode=mode, mu=mu)
     w, k = _omega_k(p, mode, mu)
     if isinstance(mode, Mode) and np.ndim(mu) == 0 and d.shape == v.shape and d.size > _BLOCK:
         return _classify_blocked(d, v, float(w), float(k), p.r1 * p.u_max)
     d = require_finite_array("delta", d)
     v = require_finite_array("delta_dot", v)
     with np.errstate(over="ignore"):  # a huge finite state overflows to a margin of +-inf: still its sign
-        return region_from_margin(d + v / w + k, p)
+        return _region(d + v / w + k, p.r1 * p.u_max)
 
 
 def _classify_blocked(d: np.ndarray, v: np.ndarray, w: float, k: float, a: float) -> np.ndarray:
@@ -369,10 +405,12 @@ def sigma(delta, delta_dot, delta0, delta_dot0, p: WalkerParams, mode, mu, u_r=0
     level-set value, not a distance.
     """
     p = _params(p)
-    w, k = _omega_k(p, _mode(mode), _mu(mu))
+    mode, mu = _mode(mode), _mu(mu)
+    w, k = _omega_k(p, mode, mu)
     d, v = _real("delta", delta), _real("delta_dot", delta_dot)
-    d0, v0 = _real("delta0", delta0), _real("delta_dot0", delta_dot0)
-    c = k + p.r1 * _real("u_r", u_r)
+    d0, v0, u = _real("delta0", delta0), _real("delta_dot0", delta_dot0), _real("u_r", u_r)
+    _broadcast(delta=d, delta_dot=v, delta0=d0, delta_dot0=v0, mode=mode, mu=mu, u_r=u)
+    c = k + p.r1 * u
     return (d * d - d0 * d0) * w**2 + v0 * v0 - v * v + 2.0 * w**2 * (d - d0) * c
 
 
@@ -383,9 +421,11 @@ def trajectory(delta0, delta_dot0, t, p: WalkerParams, mode, mu, u_r=0.0):
     (the corrected solutions after eqs. 2 and 6: the paper omits r1 u_r0 in the cosh term).
     """
     p = _params(p)
-    w, k = _omega_k(p, _mode(mode), _mu(mu))
-    d0, v0, t = _real("delta0", delta0), _real("delta_dot0", delta_dot0), _real("t", t)
-    c = k + p.r1 * _real("u_r", u_r)
+    mode, mu = _mode(mode), _mu(mu)
+    w, k = _omega_k(p, mode, mu)
+    d0, v0, t, u = _real("delta0", delta0), _real("delta_dot0", delta_dot0), _real("t", t), _real("u_r", u_r)
+    _broadcast(delta0=d0, delta_dot0=v0, t=t, mode=mode, mu=mu, u_r=u)
+    c = k + p.r1 * u
     ch, sh = np.cosh(w * t), np.sinh(w * t)
     return (d0 + c) * ch + (v0 / w) * sh - c, (d0 + c) * w * sh + v0 * ch
 
@@ -398,10 +438,12 @@ def state_trajectory(x_c, x_c_dot, x_f, x_f_dot, t, p: WalkerParams, mode, mu, u
     persists, i.e. until the next contact event.
     """
     p = _params(p)
-    w, k = _omega_k(p, _mode(mode), _mu(mu))
+    mode, mu = _mode(mode), _mu(mu)
+    w, k = _omega_k(p, mode, mu)
     xc0, vc0 = _real("x_c", x_c), _real("x_c_dot", x_c_dot)
     xf0, vf0 = _real("x_f", x_f), _real("x_f_dot", x_f_dot)
     t, u = _real("t", t), _real("u_r", u_r)
+    _broadcast(x_c=xc0, x_c_dot=vc0, x_f=xf0, x_f_dot=vf0, t=t, mode=mode, mu=mu, u_r=u)
     c = k + p.r1 * u
     A, B = xc0 - xf0 + c, (vc0 - vf0) / w
     ch, sh = np.cosh(w * t), np.sinh(w * t)
@@ -424,10 +466,14 @@ def time_to_safety(delta, delta_dot, p: WalkerParams, mode, mu, u_r=0.0):
     divergent and convergent components (m = divergent_margin, n = delta + c - delta_dot/omega).
     """
     p = _params(p)
-    w, k = _omega_k(p, _mode(mode), _mu(mu))
-    d, v = _real("delta", delta), _real("delta_dot", delta_dot)
-    c = k + p.r1 * _real("u_r", u_r)
-    m = d + c + v / w
+    mode, mu = _mode(mode), _mu(mu)
+    w, k = _omega_k(p, mode, mu)
+    d, v, u = _real("delta", delta), _real("delta_dot", delta_dot), _real("u_r", u_r)
+    _broadcast(delta=d, delta_dot=v, mode=mode, mu=mu, u_r=u)
+    c = k + p.r1 * u
+    # The same operations as divergent_margin (and classify): a state it puts exactly on the separatrix
+    # (m = 0: never reaches C_s) must not read as an ulp off it, reaching C_s after ~ln(1/ulp)/omega.
+    m = d + v / w + k + p.r1 * u
     n = d + c - v / w
     m, n, c, w = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (m, n, c, w)))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -471,9 +517,11 @@ def tracking_control(delta, delta_dot, delta_d, delta_dot_d, p: WalkerParams, mo
     ln(A_d/A)/omega (MODEL.md 3.5). The result is not clipped to u_max.
     """
     p = _params(p)
-    w, k = _omega_k(p, _mode(mode), _mu(mu))
+    mode, mu = _mode(mode), _mu(mu)
+    w, k = _omega_k(p, mode, mu)
     d, v = _real("delta", delta), _real("delta_dot", delta_dot)
     dd, vd = _real("delta_d", delta_d), _real("delta_dot_d", delta_dot_d)
+    _broadcast(delta=d, delta_dot=v, delta_d=dd, delta_dot_d=vd, mode=mode, mu=mu)
     gap = np.asarray(d - dd, dtype=float)
     with np.errstate(invalid="ignore", divide="ignore"):
         u = (v * v - vd * vd - (d * d - dd * dd) * w**2) / (2.0 * w**2 * gap * p.r1) - k / p.r1
@@ -505,13 +553,17 @@ def bang_bang_control(m_rs, active, p: WalkerParams, hysteresis: float):
     """
     p = _params(p)
     h = require_nonnegative("hysteresis", hysteresis)
-    if _is_scalar(m_rs):
+    if _is_scalar(m_rs) and (type(active) is bool or isinstance(active, np.bool_)):
         if not math.isfinite(m_rs):  # NaN compares False: it would silently read as "stable"
             raise ValueError(f"m_rs must be finite, got {m_rs}")
         on = m_rs <= h if active else m_rs <= 0.0
         return (p.u_max if on else 0.0), on
     m_rs = require_finite_array("m_rs", m_rs)
-    on = np.where(active, m_rs <= h, m_rs <= 0.0)
+    flags = np.asarray(active)
+    if flags.dtype != np.bool_:
+        raise ValueError(f"active must be True or False (or a bool array), got {active!r}")
+    _broadcast(m_rs=m_rs, active=flags)
+    on = np.where(flags, m_rs <= h, m_rs <= 0.0)
     return np.where(on, p.u_max, 0.0), on
 
 
@@ -531,11 +583,12 @@ def recovery_step(delta, delta_dot, p: WalkerParams, mode, mu, margin=0.0, targe
     m_rs = divergent_margin(delta, delta_dot, p, mode, mu)
     if type(margin) is not float or not math.isfinite(margin):
         margin = _real("margin", margin)
+        _broadcast(state=m_rs, margin=margin)
     return margin - m_rs - _target_offset(p, target)
 
 
 def step_after_delay(delta, delta_dot, t, p: WalkerParams, mode, mu, u_r=0.0, margin=0.0, target="rs"):
-    """Required step x_st(t) [m] when it lands t [s] later while a constant u_r acts meanwhile.
+    """Required step x_st(t) [m] when it lands t >= 0 [s] later while a constant u_r acts meanwhile.
 
     x_st(t) = r1 u_r + (x_st(0) - r1 u_r) exp(omega t) (MODEL.md 3.7): it grows iff the state is
     falling under u_r, with e-folding time 1/omega_n = 0.32 s sticking but 1/omega_s = 0.085 s
@@ -544,8 +597,10 @@ def step_after_delay(delta, delta_dot, t, p: WalkerParams, mode, mu, u_r=0.0, ma
     p = _params(p)
     w, _ = _omega_k(p, _mode(mode), 0.0)
     m_u = divergent_margin(delta, delta_dot, p, mode, mu, u_r)
-    growth = np.exp(w * _real("t", t))
-    return _real("margin", margin) - _target_offset(p, target) + p.r1 * _real("u_r", u_r) - m_u * growth
+    t, margin = _nonnegative("t", t), _real("margin", margin)
+    _broadcast(state=m_u, t=t, margin=margin)
+    growth = np.exp(w * t)
+    return margin - _target_offset(p, target) + p.r1 * _real("u_r", u_r) - m_u * growth
 
 
 def one_step_recoverable(
@@ -563,6 +618,7 @@ def one_step_recoverable(
     max_step = _step_limit(max_step)
     m_u = divergent_margin(delta, delta_dot, p, mode, mu, u_r)
     need = step_after_delay(delta, delta_dot, delay, p, mode, mu, u_r, margin, target)
+    _broadcast(state=need, max_step=max_step)
     result = (m_u > 0.0) | (need <= max_step)
     return bool(result) if np.ndim(result) == 0 else result
 
@@ -578,7 +634,9 @@ def latest_step_time(delta, delta_dot, p: WalkerParams, mode, mu, *, max_step, u
     max_step = _step_limit(max_step)
     w, _ = _omega_k(p, _mode(mode), 0.0)
     m_u = divergent_margin(delta, delta_dot, p, mode, mu, u_r)
-    room = max_step - p.r1 * _real("u_r", u_r) - _real("margin", margin) + _target_offset(p, target)
+    margin = _real("margin", margin)
+    _broadcast(state=m_u, max_step=max_step, margin=margin)
+    room = max_step - p.r1 * _real("u_r", u_r) - margin + _target_offset(p, target)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.log(room / -m_u) / w
     falling = m_u < 0.0
@@ -592,10 +650,12 @@ def latest_step_time(delta, delta_dot, p: WalkerParams, mode, mu, *, max_step, u
 
 def friction_cone_margin(delta, u_r, p: WalkerParams, mu):
     """r1 mu z_c - |delta + r1 u_r| [m]: >= 0 iff a resting foot sticks (|F_x| <= mu F_z)."""
-    if _scalars(delta, u_r, mu) and mu >= 0.0:
+    if _scalars(delta, u_r, mu) and mu >= 0.0 and type(p) is WalkerParams:
         return p.r1 * mu * p.z_c - abs(delta + p.r1 * u_r)
     p = _params(p)
-    return p.r1 * _mu(mu) * p.z_c - np.abs(_real("delta", delta) + p.r1 * _real("u_r", u_r))
+    mu, d, u = _mu(mu), _real("delta", delta), _real("u_r", u_r)
+    _broadcast(delta=d, u_r=u, mu=mu)
+    return p.r1 * mu * p.z_c - np.abs(d + p.r1 * u)
 
 
 def mode_at_rest(delta, u_r, p: WalkerParams, mu):
@@ -605,10 +665,11 @@ def mode_at_rest(delta, u_r, p: WalkerParams, mu):
     strike); SLIP_BACKWARD if delta + r1 u_r > r1 mu z_c (CoM far ahead, push-off). A Mode for
     scalar input, an int8 array of Mode values otherwise.
     """
-    if not (_scalars(delta, u_r, mu) and mu >= 0.0):
+    if not (_scalars(delta, u_r, mu) and mu >= 0.0 and type(p) is WalkerParams):
         p = _params(p)
         mu = _mu(mu)
         delta, u_r = _real("delta", delta), _real("u_r", u_r)
+        _broadcast(delta=delta, u_r=u_r, mu=mu)
     s = delta + p.r1 * u_r
     limit = p.r1 * mu * p.z_c
     if np.ndim(s) == 0 and np.ndim(limit) == 0:
@@ -621,9 +682,10 @@ def mode_at_rest(delta, u_r, p: WalkerParams, mu):
 
 def com_acceleration(delta, u_r, p: WalkerParams):
     """x_c_ddot = omega_n^2 (delta + r1 u_r) [m/s^2], in every contact mode (MODEL.md 1)."""
-    if not _scalars(delta, u_r):
+    if not (_scalars(delta, u_r) and type(p) is WalkerParams):
         p = _params(p)
         delta, u_r = _real("delta", delta), _real("u_r", u_r)
+        _broadcast(delta=delta, u_r=u_r)
     return p.g / p.z_c * (delta + p.r1 * u_r)
 
 
@@ -632,15 +694,17 @@ def foot_acceleration(delta, u_r, p: WalkerParams, mode, mu):
 
     Kinetic friction F_x = -mu F_z sgn(x_f_dot) opposes the slide (erratum 2: not +mu F_z).
     """
-    if _scalars(delta, u_r, mu) and mu >= 0.0 and isinstance(mode, Mode):
+    if _scalars(delta, u_r, mu) and mu >= 0.0 and isinstance(mode, Mode) and type(p) is WalkerParams:
         if mode is Mode.STICK:
             return 0.0
         k = mu * p.z_c if mode is Mode.SLIP_FORWARD else -mu * p.z_c
         return -(p.m1 * p.g / (p.m2 * p.z_c)) * (delta + p.r1 * (u_r + k))
     p = _params(p)
-    mode = _mode(mode)
-    _, k = _omega_k(p, mode, _mu(mu))
-    s = _real("delta", delta) + p.r1 * _real("u_r", u_r)
+    mode, mu = _mode(mode), _mu(mu)
+    _, k = _omega_k(p, mode, mu)
+    d, u = _real("delta", delta), _real("u_r", u_r)
+    _broadcast(delta=d, u_r=u, mode=mode, mu=mu)
+    s = d + p.r1 * u
     acc = -(p.m1 * p.omega_n**2 / p.m2) * (s + p.r1 * k)
     if isinstance(mode, Mode):
         return 0.0 * acc if mode is Mode.STICK else acc

@@ -9,9 +9,10 @@ import subprocess
 from typing import NamedTuple
 
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.systems.framework import DiagramBuilder, EventStatus, System
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from drake_slip.errors import CHATTERING
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import RecoveryPolicy
 from drake_slip.systems import PeriodicGait, RecoveryController, RegionClassifier, TwoMassLipmPlant
@@ -22,7 +23,6 @@ INTEGRATOR = "runge_kutta3"  # cheapest accurate scheme for these smooth per-mod
 DEFAULT_ACCURACY = 1e-7  # integrator and context accuracy: event times to ~3e-8 s (DRAKE_NOTES 1)
 DEFAULT_MAX_STEP = 0.01  # [s]
 MAX_EVENT_RATE = 200.0  # hybrid events per simulated second beyond which a run is chattering
-CHATTERING = "event chattering"
 
 
 class WalkerHandles(NamedTuple):
@@ -62,6 +62,10 @@ def build_diagram(
     """
     params = params if params is not None else WalkerParams()
     terrain = terrain if terrain is not None else Terrain()
+    if gait is not None and not isinstance(gait, GaitSpec):
+        raise ValueError(f"gait must be a GaitSpec or None, got {type(gait).__name__}")
+    if policy is not None and not isinstance(policy, RecoveryPolicy):
+        raise ValueError(f"policy must be a RecoveryPolicy or None, got {type(policy).__name__}")
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem(
         "plant", TwoMassLipmPlant(params=params, terrain=terrain, step_model=step_model, control_period=control_period)
@@ -137,6 +141,10 @@ def make_simulator(
     |delta| exceeds `max_reach` [m], the leg's reach (a fall), and fails with a SimulationError
     when more than `max_event_rate` hybrid events happen within one simulated second
     (chattering)."""
+    if not isinstance(diagram, System):
+        raise ValueError(f"diagram must be a Drake System (from build_diagram), got {type(diagram).__name__}")
+    if not (isinstance(handles, WalkerHandles) and isinstance(handles.plant, TwoMassLipmPlant)):
+        raise ValueError(f"handles must be the WalkerHandles of build_diagram, got {type(handles).__name__}")
     accuracy = require_positive("accuracy", accuracy)
     max_step = require_positive("max_step", max_step)
     max_reach = require_positive("max_reach", max_reach)
@@ -146,7 +154,10 @@ def make_simulator(
     integrator.set_target_accuracy(accuracy)
     simulator.get_mutable_context().SetAccuracy(accuracy)
     plant = handles.plant
-    plant_context = plant.GetMyContextFromRoot(simulator.get_context())  # the monitor's root is this context
+    try:
+        plant_context = plant.GetMyContextFromRoot(simulator.get_context())  # the monitor's root is this context
+    except RuntimeError:
+        raise ValueError("handles.plant must be a subsystem of diagram (pass build_diagram's pair)") from None
 
     counted = [0]  # events already checked for chattering
 

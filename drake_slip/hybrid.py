@@ -14,6 +14,7 @@ from typing import NamedTuple
 from drake_slip import analysis
 from drake_slip.labels import Mode
 from drake_slip.params import WalkerParams
+from drake_slip.validation import require_finite
 
 STEP_MODELS = ("paper", "at_rest")
 
@@ -102,8 +103,8 @@ class EventLog:
 
 def saturate(u_r: float, p: WalkerParams) -> float:
     """The CoP offset the ankle can produce: u_r clipped to [-u_max, u_max] [m]."""
-    if not math.isfinite(u_r):
-        raise ValueError(f"ankle_cop_offset must be finite, got {u_r}")
+    if type(u_r) is not float or not math.isfinite(u_r):
+        u_r = require_finite("ankle_cop_offset", u_r)
     return min(max(u_r, -p.u_max), p.u_max)
 
 
@@ -141,6 +142,8 @@ def step_reset(
     """
     if not math.isfinite(landing_delta):
         raise ValueError(f"step landing_delta must be finite, got {landing_delta}")
+    if step_model not in STEP_MODELS:  # anything else would silently act as "paper"
+        raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {step_model!r}")
     if step_model == "at_rest" or not recovery or x.x_f_dot == 0.0:
         return WalkerState(x.x_c, x.x_c_dot, x.x_c - landing_delta, 0.0), Mode.STICK
     return x._replace(x_f=x.x_c - landing_delta), mode

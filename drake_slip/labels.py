@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import numbers
 
 
 class Mode(enum.IntEnum):
@@ -27,8 +28,8 @@ class Mode(enum.IntEnum):
             for m in cls:
                 if m.label == key:
                     return m
-        elif isinstance(value, int) and not isinstance(value, bool) and value in (0, 1, 2):
-            return cls(value)
+        elif isinstance(value, numbers.Integral) and not isinstance(value, bool) and value in (0, 1, 2):
+            return cls(int(value))  # an int or a numpy integer
         allowed = ", ".join(m.label for m in cls)
         raise ValueError(f"mode must be one of {allowed}, got {value!r}")
 

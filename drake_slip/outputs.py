@@ -39,7 +39,33 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def check_writable(paths, *, force: bool) -> None:
-    """FileExistsError naming the first of `paths` that exists, unless `force`."""
+    """FileExistsError naming the first of `paths` that exists, unless `force`.
+
+    `paths` is an iterable of paths (a single str or Path is refused: it would be read as its
+    characters or parts); `force` must be True or False. ValueError otherwise, and for a path that
+    no `force` makes writable: an existing directory, or one under an existing non-directory.
+    """
+    if not isinstance(force, bool):
+        raise ValueError(f"force must be True or False, got {force!r}")
+    if isinstance(paths, (str, bytes, os.PathLike)):
+        raise ValueError(f"paths must be an iterable of paths (wrap a single path in a list), got {paths!r}")
+    try:
+        paths = list(paths)
+    except TypeError:
+        raise ValueError(f"paths must be an iterable of paths, got {paths!r}") from None
+    for path in paths:
+        if not isinstance(path, (str, os.PathLike)):
+            raise ValueError(f"paths must hold str or os.PathLike paths, got {path!r}")
+        # What --force cannot fix, refused before anything is written: a folder in the file's place,
+        # or an ancestor that is a file (the write would fail half-way through a command's outputs).
+        target = Path(path)
+        if target.is_dir():
+            raise ValueError(f"{path} is a directory; give a file path")
+        for parent in target.parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise ValueError(f"{path} cannot be written: {parent} exists and is not a directory")
+                break
     if force:
         return
     for path in paths:

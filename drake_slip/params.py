@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_slip.validation import require_finite, require_nonnegative, require_positive
+from drake_slip.validation import real_array, require_finite, require_nonnegative, require_positive
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -33,6 +33,24 @@ class WalkerParams:
         for name in ("m1", "m2", "z_c", "g"):
             object.__setattr__(self, name, require_positive(name, getattr(self, name)))
         object.__setattr__(self, "u_max", require_nonnegative("u_max", self.u_max))
+        # Extreme but positive values can still break the model in floating point: m1 + m2 overflows,
+        # g/z_c under- or overflows, or one mass is so small against the other that r1 or r2 rounds
+        # to 1 (then omega_s = omega_n and r_omega = omega_s/(omega_s - omega_n) divides by zero).
+        if not math.isfinite(self.m1 + self.m2):
+            raise ValueError(f"m1 + m2 must be finite, got m1 = {self.m1}, m2 = {self.m2}")
+        if not (self.r1 > 1.0 and self.r2 > 1.0):
+            raise ValueError(
+                f"m1 and m2 must be within a factor of about 1e15 of each other (r1 = (m1+m2)/m1 and "
+                f"r2 = (m1+m2)/m2 must be > 1 in floating point), got m1 = {self.m1}, m2 = {self.m2}"
+            )
+        ratio = self.g / self.z_c
+        if not (math.isfinite(ratio) and ratio > 0.0 and math.isfinite(self.r2 * ratio)):
+            raise ValueError(f"g/z_c must be finite and > 0 in floating point, got g = {self.g}, z_c = {self.z_c}")
+        if not self.omega_s > self.omega_n:
+            raise ValueError(
+                f"m2/m1 must leave omega_s = sqrt(r2 g/z_c) > omega_n = sqrt(g/z_c) in floating point, "
+                f"got m1 = {self.m1}, m2 = {self.m2}"
+            )
 
     @property
     def r1(self) -> float:
@@ -106,16 +124,25 @@ class Terrain:
         object.__setattr__(self, "_value_list", values)
 
     def mu_at(self, x):
-        """Friction coefficient [-] at ground position(s) x [m]; broadcasts over arrays."""
-        if isinstance(x, (float, int)):  # the plant's hot path: no numpy call on scalars
+        """Friction coefficient [-] at ground position(s) x [m]; broadcasts over arrays.
+
+        +-inf is far left/right (the default mu); NaN has no position: ValueError.
+        """
+        if isinstance(x, float) and x == x:  # the plant's hot path: no numpy call on scalars (x == x: not NaN)
             return self._value_list[bisect.bisect_right(self._edge_list, x)]
-        if np.ndim(x) == 0:
-            return float(self._values[np.searchsorted(self._edges, float(x), side="right")])
-        return self._values[np.searchsorted(self._edges, np.asarray(x, dtype=float), side="right")]
+        a = real_array("x", x)
+        if np.isnan(a).any():
+            raise ValueError("x must be a ground position [m] (a real number or +-inf), got NaN")
+        if a.ndim == 0:
+            return self._value_list[bisect.bisect_right(self._edge_list, float(a))]
+        return self._values[np.searchsorted(self._edges, a, side="right")]
 
     def edges_between(self, x_a: float, x_b: float) -> np.ndarray:
         """Patch edges strictly between two positions [m] (where mu may change)."""
-        lo, hi = min(x_a, x_b), max(x_a, x_b)
+        x_a, x_b = (real_array(name, x) for name, x in (("x_a", x_a), ("x_b", x_b)))
+        if x_a.ndim or x_b.ndim or math.isnan(x_a) or math.isnan(x_b):
+            raise ValueError(f"x_a and x_b must be single ground positions [m] (not NaN), got {x_a}, {x_b}")
+        lo, hi = min(float(x_a), float(x_b)), max(float(x_a), float(x_b))
         e = self._edges
         return e[(e > lo) & (e < hi)]
 
@@ -137,6 +164,19 @@ class Terrain:
 
     @classmethod
     def from_dict(cls, data: dict) -> Terrain:
-        """The inverse of `to_dict`."""
-        patches = tuple((d["x_start"], d["x_end"], d["mu"]) for d in data.get("patches", ()))
-        return cls(mu=data.get("mu", 0.8), patches=patches)
+        """The inverse of `to_dict`. ValueError naming the key for a missing, unknown or bad entry."""
+        if not isinstance(data, dict):
+            raise ValueError(f"terrain must be a dict with keys mu and patches, got {type(data).__name__}")
+        unknown = sorted(set(data) - {"mu", "patches"})
+        if unknown:
+            raise ValueError(f"unknown terrain key(s) {', '.join(map(str, unknown))}; keys are mu, patches")
+        rows = data.get("patches", ())
+        if not isinstance(rows, (list, tuple)):
+            raise ValueError(f"patches must be a list of {{x_start, x_end, mu}} objects, got {type(rows).__name__}")
+        patches = []
+        keys = ("x_start", "x_end", "mu")
+        for i, d in enumerate(rows):
+            if not isinstance(d, dict) or set(d) != set(keys):
+                raise ValueError(f"patches[{i}] must be an object with exactly the keys x_start, x_end, mu, got {d!r}")
+            patches.append(tuple(d[k] for k in keys))
+        return cls(mu=data.get("mu", 0.8), patches=tuple(patches))

@@ -32,8 +32,9 @@ class RecoveryPolicy:
 
     def __post_init__(self):
         if self.desired_state is not None:
-            if len(self.desired_state) != 2:
-                raise ValueError("desired_state must be (delta_d [m], delta_dot_d [m/s])")
+            d = self.desired_state
+            if isinstance(d, str) or not hasattr(d, "__len__") or len(d) != 2:
+                raise ValueError(f"desired_state must be None or (delta_d [m], delta_dot_d [m/s]), got {d!r}")
             object.__setattr__(
                 self,
                 "desired_state",
@@ -46,10 +47,21 @@ class RecoveryPolicy:
         object.__setattr__(self, "step_margin", require_nonnegative("step_margin", self.step_margin))
         object.__setattr__(self, "reaction_delay", require_nonnegative("reaction_delay", self.reaction_delay))
         object.__setattr__(self, "min_step_interval", require_nonnegative("min_step_interval", self.min_step_interval))
-        if self.max_step_length != math.inf:
+        if _is_inf(self.max_step_length):  # unlimited
+            object.__setattr__(self, "max_step_length", math.inf)
+        else:
             object.__setattr__(self, "max_step_length", require_positive("max_step_length", self.max_step_length))
         if not isinstance(self.steps_enabled, bool):
             raise ValueError(f"steps_enabled must be True or False, got {self.steps_enabled!r}")
+
+
+def _is_inf(x) -> bool:
+    return isinstance(x, (float, int)) and not isinstance(x, bool) and x == math.inf
+
+
+# [m] A landing keeps this far from the friction cone's edge, so that the rounding of
+# x_f+ = x_c - delta+ cannot decide between sticking and slipping.
+CONE_CLEARANCE = 1e-9
 
 
 class Memory(NamedTuple):
@@ -85,6 +97,18 @@ def decide(
     MODEL.md 3.6 plus the margin; a state still fall-prone after a (clipped) step gets its next
     step no sooner than policy.min_step_interval later.
     """
+    # One cheap chained test per control tick; a wrong object would otherwise fail deep inside with an
+    # AttributeError, a bad step model only once a step is due, a NaN time never react (t - t: NaN for inf).
+    if (
+        type(policy) is not RecoveryPolicy
+        or type(terrain) is not Terrain
+        or type(x) is not WalkerState
+        or type(memory) is not Memory
+        or step_model not in STEP_MODELS
+        or type(t) is not float
+        or t - t != 0.0
+    ):
+        t = _checked_arguments(policy, terrain, step_model, x, t, memory)
     mu = terrain.mu_at(x.x_f)
     delta, delta_dot = x.delta, x.delta_dot
     m_rs = analysis.divergent_margin(delta, delta_dot, p, mode, mu)
@@ -106,6 +130,17 @@ def decide(
     else:
         since = math.nan
     return Decision(u_r, step, region, Memory(active, since, last_step))
+
+
+def _checked_arguments(policy, terrain, step_model, x, t, memory) -> float:
+    """decide's arguments checked one by one, for a clear ValueError; returns t as a float."""
+    for name, value, kind in (("policy", policy, RecoveryPolicy), ("terrain", terrain, Terrain),
+                              ("x", x, WalkerState), ("memory", memory, Memory)):  # fmt: skip
+        if not isinstance(value, kind):
+            raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
+    if step_model not in STEP_MODELS:
+        raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {step_model!r}")
+    return require_finite("t", t)
 
 
 def _tracking(desired, delta, delta_dot, p, mode, mu) -> float:
@@ -136,7 +171,7 @@ def recovery_landing(
     one where the foot lands. The step is clipped to policy.max_step_length.
     """
     if step_model not in STEP_MODELS:
-        raise ValueError(f"step_model must be one of {STEP_MODELS}, got {step_model!r}")
+        raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {step_model!r}")
     # The requirement depends on mu where the foot lands, which depends on the step: take the
     # shortest step over the friction zones, each landing inside its own zone.
     best = math.inf
@@ -171,7 +206,7 @@ def _stable_landings(p, step_model, x: WalkerState, mode, u_r, mu, margin) -> li
     forward_need = -v / p.omega_s - mu * p.z_c + margin
     backward_need = mu * p.z_c - v / p.omega_s + margin
     return [
-        (forward_need, math.nextafter(-limit - shift, -math.inf)),
-        (max(stick_need, -limit - shift), limit - shift),
-        (max(backward_need, math.nextafter(limit - shift, math.inf)), math.inf),
+        (forward_need, -limit - shift - CONE_CLEARANCE),
+        (max(stick_need, -limit - shift + CONE_CLEARANCE), limit - shift - CONE_CLEARANCE),
+        (max(backward_need, limit - shift + CONE_CLEARANCE), math.inf),
     ]

@@ -51,6 +51,9 @@ class SimulationResult:
 
     def events_of(self, kind: str) -> list[dict]:
         """The events of one kind ('heel_strike', 'slip_onset', ...), in time order."""
+        kinds = [k.label for k in EventKind]
+        if kind not in kinds:  # a misspelt kind would otherwise silently find no events
+            raise ValueError(f"kind must be one of {', '.join(kinds)}, got {kind!r}")
         return [e for e in self.events if e["kind"] == kind]
 
 

@@ -10,11 +10,12 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from drake_slip.errors import SimulationError
+from drake_slip.errors import CHATTERING, SimulationError
+from drake_slip.hybrid import STEP_MODELS
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import RecoveryPolicy
 from drake_slip.result import SimulationResult, build_result
-from drake_slip.validation import require_finite, require_positive
+from drake_slip.validation import require_finite, require_nonnegative, require_positive
 from drake_slip.walking import GaitSpec
 
 
@@ -39,11 +40,34 @@ class ScenarioConfig:
     max_event_rate: float = 200.0  # hybrid events per simulated second beyond which the run fails (chattering)
 
     def __post_init__(self):
+        for name, kind in (("name", str), ("description", str)):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{name} must be a str, got {getattr(self, name)!r}")
+        if not self.name.strip():
+            raise ValueError("name must be a non-empty str")
+        for name, kind in (("params", WalkerParams), ("terrain", Terrain), ("policy", RecoveryPolicy)):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
+        if self.gait is not None:
+            if not isinstance(self.gait, GaitSpec):
+                raise ValueError(f"gait must be a GaitSpec or None (standing), got {type(self.gait).__name__}")
+            self.gait.orbital_energy(self.params)  # ValueError if this gait cannot be walked by this walker
+        if not isinstance(self.step_model, str) or self.step_model not in STEP_MODELS:
+            raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {self.step_model!r}")
+        if self.control_period is not None:
+            object.__setattr__(self, "control_period", require_positive("control_period", self.control_period))
         object.__setattr__(self, "duration", require_positive("duration", self.duration))
         object.__setattr__(self, "max_reach", require_positive("max_reach", self.max_reach))
+        object.__setattr__(self, "accuracy", require_positive("accuracy", self.accuracy))
+        object.__setattr__(self, "max_event_rate", require_positive("max_event_rate", self.max_event_rate))
         if self.initial_state is not None:
-            if len(self.initial_state) != 4:
-                raise ValueError("initial_state must be (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s]")
+            if isinstance(self.initial_state, str) or not hasattr(self.initial_state, "__len__") or (
+                len(self.initial_state) != 4
+            ):
+                raise ValueError(
+                    "initial_state must be None or (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s], "
+                    f"got {self.initial_state!r}"
+                )
             names = ("x_c", "x_c_dot", "x_f", "x_f_dot")
             values = zip(names, self.initial_state, strict=True)
             state = tuple(require_finite(f"initial_state.{n}", v) for n, v in values)
@@ -135,7 +159,7 @@ DIAGRAM_CONFIGURATIONS: dict[str, ScenarioConfig] = {
 }
 
 
-def scenario(name: str, **overrides) -> ScenarioConfig:
+def scenario(name: str, /, **overrides) -> ScenarioConfig:
     """The named scenario's configuration with `overrides` applied (ValueError for unknown names)."""
     if name not in SCENARIOS:
         raise ValueError(f"scenario must be one of {', '.join(SCENARIOS)}, got {name!r}")
@@ -150,6 +174,8 @@ def build_for(config: ScenarioConfig, *, meshcat=None, log_classifier: bool = Fa
     """diagram.build_diagram for a scenario configuration: (diagram, WalkerHandles)."""
     from drake_slip.diagram import build_diagram
 
+    if not isinstance(config, ScenarioConfig):
+        raise ValueError(f"config must be a ScenarioConfig, got {type(config).__name__}")
     open_loop = config.constant_ankle is not None
     return build_diagram(
         params=config.params,
@@ -168,10 +194,15 @@ def run_scenario(
     name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0, **overrides
 ) -> SimulationResult:
     """Simulate a scenario with the Drake diagram and return its result."""
-    from drake_slip.diagram import CHATTERING, make_simulator
+    from drake_slip.diagram import make_simulator
 
+    realtime_rate = require_nonnegative("realtime_rate", realtime_rate)
     config = name_or_config if isinstance(name_or_config, ScenarioConfig) else scenario(name_or_config, **overrides)
     if isinstance(name_or_config, ScenarioConfig) and overrides:
+        fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
+        unknown = sorted(set(overrides) - fields)
+        if unknown:
+            raise ValueError(f"unknown scenario field(s) {', '.join(unknown)}; fields are {', '.join(sorted(fields))}")
         config = dataclasses.replace(config, **overrides)
     diagram, handles = build_for(config, meshcat=meshcat)
     simulator = make_simulator(

@@ -44,12 +44,24 @@ def require_nonnegative(name: str, value) -> float:
     return x
 
 
-def require_finite_array(name: str, value) -> np.ndarray:
-    """`value` as a float array; ValueError naming `name` if any entry is NaN or inf."""
+def real_array(name: str, value) -> np.ndarray:
+    """`value` as a float array, finite or not; ValueError naming `name` unless it is a real number or a
+    (rectangular) array of them. Booleans, complex numbers and strings are refused, not converted."""
     try:
-        a = np.asarray(value, dtype=float)
+        a = value if isinstance(value, np.ndarray) else np.asarray(value)
+        kind = a.dtype.kind
+        if kind == "O":  # e.g. a list holding None: convertible entries only, then the same dtype test
+            a = a.astype(float)
+        elif kind not in "fiu":
+            raise TypeError
+        return a if a.dtype == np.float64 else a.astype(float)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a real number or an array of them, got {value!r}") from None
+
+
+def require_finite_array(name: str, value) -> np.ndarray:
+    """`value` as a float array; ValueError naming `name` if any entry is NaN or inf."""
+    a = real_array(name, value)
     if not np.isfinite(a).all():
         raise ValueError(f"{name} must be finite (no NaN or inf)")
     return a

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 from drake_slip.params import WalkerParams
-from drake_slip.validation import require_positive
+from drake_slip.validation import require_finite, require_positive
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,7 +45,17 @@ class GaitSpec:
     def midstance_speed(self, p: WalkerParams) -> float:
         """delta_dot at delta = 0 [m/s]: d omega_n / sinh(omega_n T / 2), T the step period."""
         w = p.omega_n
-        return self.half_step * w / math.sinh(w * self.step_period / 2.0)
+        x = w * self.step_period / 2.0
+        # A stance much longer than 1/omega_n is a walker that barely gets over the foot: sinh(x)
+        # overflows, or the speed (~ e^-x) squared underflows to 0, and the walker would then creep to
+        # the saddle and never reach the next step. x < 300 keeps E = speed^2 a normal float.
+        if not x < 300.0:
+            raise ValueError(
+                f"speed must be > step_length omega_n / 600 = {self.step_length * w / 600.0:.3g} m/s for this walker "
+                f"(slower, the midstance speed underflows), got speed = {self.speed} m/s, "
+                f"step_length = {self.step_length} m"
+            )
+        return self.half_step * w / math.sinh(x)
 
     def orbital_energy(self, p: WalkerParams) -> float:
         """Nominal E = delta_dot^2 - omega_n^2 delta^2 [m^2/s^2], the midstance speed squared."""
@@ -63,6 +73,7 @@ def regulating_landing(delta_dot: float, p: WalkerParams, spec: GaitSpec) -> flo
     energy; clipped so that the step (d + d_new, from the trigger at delta = +d) is at most
     max_step_length, and d_new >= 0, when the walker is too fast or too slow for that.
     """
+    delta_dot = require_finite("delta_dot", delta_dot)
     surplus = delta_dot * delta_dot - spec.orbital_energy(p)
     d_new = math.sqrt(max(surplus, 0.0)) / p.omega_n
     return -min(d_new, spec.max_step_length - spec.half_step)

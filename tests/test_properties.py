@@ -56,7 +56,7 @@ def test_sigma_is_conserved_along_closed_form_trajectories(p, mode, mu, d0, v0, 
     s = analysis.sigma(d, v, d0, v0, p, mode, mu, u_r=u_r)
     w = analysis.omega(p, mode)
     scale = (w * (abs(d) + abs(d0) + mu * p.z_c + abs(u_r) * p.r1)) ** 2 + v * v + v0 * v0
-    assert abs(s) <= 1e-9 * scale
+    assert abs(s) <= 1e-9 * scale + 1e-300  # + a floor: a tiny u_r makes every term subnormal (no relative precision)
 
 
 @given(params, modes, mus, deltas, speeds, st.floats(1e-6, 0.1), st.sampled_from(["rs", "rf"]))

@@ -31,6 +31,10 @@ class RegionClassifier(LeafSystem):
 
     def __init__(self, *, params: WalkerParams, terrain: Terrain):
         super().__init__()
+        if not isinstance(params, WalkerParams):
+            raise ValueError(f"params must be a WalkerParams, got {type(params).__name__}")
+        if not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain must be a Terrain, got {type(terrain).__name__}")
         self.params, self.terrain = params, terrain
         self._state_in = self.DeclareVectorInputPort("state", 4)
         self._mode_in = self.DeclareVectorInputPort("contact_mode", 1)

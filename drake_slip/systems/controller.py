@@ -48,8 +48,13 @@ class RecoveryController(LeafSystem):
         super().__init__()
         if step_model not in STEP_MODELS:
             raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {step_model!r}")
+        policy = policy if policy is not None else RecoveryPolicy()
+        for name, value, kind in (("params", params, WalkerParams), ("terrain", terrain, Terrain),
+                                  ("policy", policy, RecoveryPolicy)):  # fmt: skip
+            if not isinstance(value, kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
         self.params, self.terrain, self.step_model = params, terrain, step_model
-        self.policy = policy if policy is not None else RecoveryPolicy()
+        self.policy = policy
         self.control_period = None if control_period is None else require_positive("control_period", control_period)
 
         self._memory = self.DeclareDiscreteState([0.0, math.nan, -math.inf])  # a policy.Memory

@@ -33,6 +33,11 @@ class PeriodicGait(LeafSystem):
         super().__init__()
         self.params = params
         self.spec = spec if spec is not None else GaitSpec()
+        if not isinstance(params, WalkerParams):
+            raise ValueError(f"params must be a WalkerParams, got {type(params).__name__}")
+        if not isinstance(self.spec, GaitSpec):
+            raise ValueError(f"spec must be a GaitSpec, got {type(self.spec).__name__}")
+        self.spec.orbital_energy(params)  # ValueError if this walker cannot walk this gait
         self._state_in = self.DeclareVectorInputPort("state", 4)
         self.DeclareVectorOutputPort(
             "step_trigger",

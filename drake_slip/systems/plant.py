@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import bisect
-import math
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (
@@ -30,7 +29,7 @@ from drake_slip.hybrid import (
 )
 from drake_slip.labels import Mode
 from drake_slip.params import Terrain, WalkerParams
-from drake_slip.validation import require_positive
+from drake_slip.validation import require_finite, require_positive
 
 
 class TwoMassLipmPlant(LeafSystem):
@@ -197,11 +196,16 @@ class TwoMassLipmPlant(LeafSystem):
         mode None picks the consistent one: sliding in the direction of x_f_dot, else stick or
         slip by the friction cone at x_f under the held CoP offset u_r [m].
         """
-        x = WalkerState(*(float(v) for v in (x_c, x_c_dot, x_f, x_f_dot)))
-        for name, v in zip(WalkerState._fields, x, strict=True):
-            if not math.isfinite(v):
-                raise ValueError(f"{name} must be finite, got {v}")
-        u = saturate(float(u_r), self.params)
+        try:
+            self.ValidateContext(context)
+        except (RuntimeError, TypeError):
+            raise ValueError(
+                "context must be this plant's own Context (plant.GetMyContextFromRoot(root_context)), "
+                f"got {type(context).__name__}"
+            ) from None
+        values = zip(WalkerState._fields, (x_c, x_c_dot, x_f, x_f_dot), strict=True)
+        x = WalkerState(*(require_finite(name, v) for name, v in values))
+        u = saturate(require_finite("u_r", u_r), self.params)
         if mode is None:
             if x.x_f_dot != 0.0:
                 mode = Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
