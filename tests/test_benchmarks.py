@@ -16,6 +16,16 @@ CLASSIFY_ROWS = (
     "per-tick decision: policy.decide",
 )
 
+REALTIME_ROWS = (
+    "paper-example, 1 ms sampled control",
+    "paper-example, continuous control",
+    "walking, 1 ms sampled control",
+    "paper-example, exact engine (run_exact)",
+    "paper-example, scipy solve_ivp RK45",
+    "speed-up Drake / scipy (paper-example)",
+    "speed-up exact / Drake (paper-example)",
+)
+
 
 def _value(rest: str) -> float:
     """The first number of a row after its name, skipping parenthesized remarks like "(2e+03 states)"."""
@@ -42,6 +52,22 @@ def test_bench_classify_prints_its_table():
         assert len(row) == 1, f"row {name!r} missing or repeated in:\n{done.stdout}"
         assert _value(row[0][len(name) :]) > 0.0, row[0]
         if name.startswith(("classify, vectorized", "per-tick decision")):
+            assert row[0].split()[-1] in ("PASS", "MISS"), row[0]
+
+
+def test_bench_realtime_prints_the_engine_rows():
+    """bench_realtime.py with one short run exits 0 and prints one table with every row (the exact
+    engine, the scipy baseline and the two speed-ups among them), each with a value, and PASS/MISS
+    on the targeted ones."""
+    done = _run(str(BENCHMARKS / "bench_realtime.py"), "--repeats", "1", "--duration", "0.5")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert sum(line.startswith("benchmark (median)") for line in lines) == 1, done.stdout
+    for name in REALTIME_ROWS:
+        row = [line for line in lines if line.startswith(name)]
+        assert len(row) == 1, f"row {name!r} missing or repeated in:\n{done.stdout}"
+        assert _value(row[0][len(name) :]) > 0.0, row[0]
+        if name.startswith(("speed-up", "paper-example, 1 ms")):
             assert row[0].split()[-1] in ("PASS", "MISS"), row[0]
 
 

@@ -1,0 +1,388 @@
+"""A plain scipy baseline of the Drake diagram's scenario semantics, for benchmarking only.
+
+`run_scipy(config)` simulates a `scenarios.ScenarioConfig` (with a sampled controller) the way
+DRAKE_NOTES 7 timed "scipy solve_ivp RK45, one call per tick, terminal events": between two
+control ticks it integrates `hybrid.flow` with `scipy.integrate.solve_ivp` (RK45, rtol 1e-8,
+atol 1e-10, no dense output) over [t_k, t_{k+1}], with one terminal event function per guard of
+the current mode:
+
+- slip onset (sticking): the friction cone margin `analysis.friction_cone_margin` falls to 0;
+- slip end (sliding): +-x_f_dot falls to 0;
+- touchdown (with a gait): delta rises through the gait's half step;
+- a patch edge crossed by the sliding foot (mu changes there; no reset);
+- the fall: |delta| rises through `config.max_reach`.
+
+solve_ivp compares event signs only at its step ends, so a sliding foot that crosses a patch edge
+and stops within one step would hide the crossing: the sign of the edge's guard at the first event
+is re-checked and, if it changed, that stretch is integrated again with only that guard. A foot at
+a located edge is put on its far side (to round-off) so that `terrain.mu_at` gives the new mu.
+
+An event ends the call; it is handled with the project's own reset functions and the integration
+resumes from there to the tick. The loop, the tick (`policy.decide`, `hybrid.saturate`, the plant's
+sample update) and the event handlers are those of `drake_slip.exact` (its module docstring gives
+the timing conventions: ticks at k h < duration, a witness event less than `exact.TIE` before a
+tick handled just after it, a reset beyond the reach a fall at that instant, the chattering
+limit), only with numerical integration in place of the closed form, and no coasting: the
+controller decides at every tick, as the Drake diagram's does. The result is the same
+`SimulationResult` (via `exact.result_from_records`), with one log sample per tick.
+
+This is not part of the package: it is here to measure what a plain Python integrator costs.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from drake_slip import analysis
+from drake_slip.errors import CHATTERING, SimulationError
+from drake_slip.exact import TIE, result_from_records
+from drake_slip.hybrid import (
+    EventKind,
+    EventRecord,
+    WalkerState,
+    flow,
+    saturate,
+    slip_direction,
+    slip_end_reset,
+    step_reset,
+)
+from drake_slip.labels import Mode
+from drake_slip.policy import Memory, decide
+from drake_slip.result import SimulationResult
+from drake_slip.walking import regulating_landing
+
+__all__ = ["METHOD", "RTOL", "ATOL", "run_scipy"]
+
+METHOD, RTOL, ATOL = "RK45", 1e-8, 1e-10
+_MAX_EVENTS_AT_ONCE = 1000  # a guard against an event loop that makes no progress
+
+_ONSET, _SLIP_END, _TOUCHDOWN, _FALL, _EDGE = "onset", "slip_end", "touchdown", "fall", "edge"
+_PRIORITY = {_FALL: 0, _ONSET: 1, _SLIP_END: 1, _TOUCHDOWN: 1, _EDGE: 2}  # ties, as drake_slip.exact
+_WITNESSES = (_ONSET, _SLIP_END, _TOUCHDOWN)  # deferred past a tick when less than TIE before it
+
+
+def _terminal(fn, direction: float):
+    fn.terminal, fn.direction = True, direction
+    return fn
+
+
+def _edge_event(e: float, direction: float):
+    """x_f - e [m]: the sliding foot crossing the patch edge e forward (+1) or backward (-1)."""
+    fn = _terminal(lambda t, y: y[2] - e, direction)
+    fn.edge = e
+    return fn
+
+
+class _Baseline:
+    def __init__(self, config):
+        if config.control_period is None:
+            raise ValueError("run_scipy needs a sampled controller: config.control_period must not be None")
+        self.config = c = config
+        self.p, self.terrain = c.params, c.terrain
+        self.h, self.t_end, self.reach = c.control_period, c.duration, c.max_reach
+        self.closed = c.constant_ankle is None
+        self.policy, self.step_model = c.policy, c.step_model
+        self.gait = c.gait if self.closed else None
+        self.trigger = self.gait.half_step if self.gait is not None else None
+        self.u_open = None if self.closed else saturate(c.constant_ankle, self.p)
+        self.edges = [float(e) for e in self.terrain.edges]
+        self.memory = Memory()
+        self.records: list[EventRecord] = []
+        self._times: list[float] = []
+        self.max_event_rate = c.max_event_rate
+        self.fell = False
+        self.message = ""
+        self._rows: list[tuple] = []
+        self.pending: str | None = None  # a witness event found less than TIE before the last tick
+        self.mu = self.terrain.mu_at(float(c.start()[2]))  # [-] under the foot, constant over a segment
+        self._event_fn = None  # of the last terminal event
+        self.calls = 0  # solve_ivp calls
+        self.evaluations = 0  # derivative evaluations
+
+        # The plant's set_state(mode=None) with the held u_r = 0.
+        x = WalkerState(*(float(v) for v in c.start()))
+        if x.x_f_dot != 0.0:
+            mode = Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
+        else:
+            mode = analysis.mode_at_rest(x.delta, 0.0, self.p, self.terrain.mu_at(x.x_f))
+        self.t, self.x, self.mode, self.u = 0.0, x, mode, 0.0
+
+        # Event functions of y = [x_c, x_c_dot, x_f, x_f_dot]; the segment's u and mu are read from self.
+        p, trigger, reach = self.p, self.trigger, self.reach
+        self._ev_onset = _terminal(lambda t, y: analysis.friction_cone_margin(y[0] - y[2], self.u, p, self.mu), -1.0)
+        self._ev_end_forward = _terminal(lambda t, y: y[3], -1.0)
+        self._ev_end_backward = _terminal(lambda t, y: -y[3], -1.0)
+        self._ev_touchdown = _terminal(lambda t, y: y[0] - y[2] - trigger, 1.0)
+        self._ev_fall = _terminal(lambda t, y: abs(y[0] - y[2]) - reach, 1.0)
+
+    # -- logging and records (as drake_slip.exact) ----------------------------------------------
+
+    def _log(self, t, x: WalkerState, mode: Mode, u: float) -> None:
+        self._rows.append((t, x.x_c, x.x_c_dot, x.x_f, x.x_f_dot, float(mode), u))
+
+    def logs(self) -> dict:
+        a = np.array(self._rows, dtype=float).T
+        return {
+            "state": (a[0], a[1:5]),
+            "contact_mode": (a[0].copy(), a[5:6]),
+            "applied_cop_offset": (a[0].copy(), a[6:7]),
+        }
+
+    def _record(self, t, kind, before, mode_before, after, mode_after) -> EventRecord:
+        return EventRecord(t, kind, before, mode_before, after, mode_after, self.terrain.mu_at(after.x_f))
+
+    def _add_records(self, records: list) -> None:
+        self.records.extend(records)
+        self._times.extend(r.t for r in records)
+        t = self._times[-1]
+        recent = len(self._times) - bisect.bisect_right(self._times, t - 1.0)
+        if recent > self.max_event_rate:
+            last = self.records[-1]
+            raise SimulationError(
+                f"scenario {self.config.name}: {CHATTERING}: {recent} hybrid events in the last simulated second "
+                f"(more than {self.max_event_rate:g}); last: {last.kind.label} at t = {last.t:.6f} s"
+            )
+
+    # -- the plant's rules (TwoMassLipmPlant, as drake_slip.exact repeats them) -------------------
+
+    def _check_cone(self, t, x: WalkerState, mode: Mode, u: float, records: list) -> Mode:
+        if mode is not Mode.STICK:
+            return mode
+        new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
+        if new_mode is not Mode.STICK:
+            records.append(self._record(t, EventKind.SLIP_ONSET, x, mode, x, new_mode))
+        return new_mode
+
+    def _step(self, t, x, mode, landing_delta, kind, u, records):
+        recovery = kind is EventKind.RECOVERY_STEP
+        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model, recovery=recovery)
+        records.append(self._record(t, kind, x, mode, x_new, mode_new))
+        return x_new, self._check_cone(t, x_new, mode_new, u, records)
+
+    def _slide_is_over(self, x: WalkerState, mode: Mode, u: float) -> bool:
+        sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
+        if sign * x.x_f_dot < 0.0:
+            return True
+        acc = analysis.foot_acceleration(x.delta, u, self.p, mode, self.terrain.mu_at(x.x_f))
+        return x.x_f_dot == 0.0 and sign * acc < 0.0
+
+    def _tick(self, t: float) -> None:
+        """The plant's sample update with the controller's decision (drake_slip.exact._Engine._tick)."""
+        x, mode, u_before = self.x, self.mode, self.u
+        decision = None
+        if self.closed:
+            decision = decide(self.policy, self.p, self.terrain, self.step_model, x, mode, t, self.memory)
+            u = saturate(decision.u_r, self.p)
+            request = decision.step
+        else:
+            u, request = self.u_open, None
+        records: list[EventRecord] = []
+        if request is not None and request.now > 0.5:
+            x, mode = self._step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u, records)
+        elif mode is not Mode.STICK and self._slide_is_over(x, mode, u):
+            x_new, mode_new = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
+            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, mode_new))
+            x, mode = x_new, mode_new
+        mode = self._check_cone(t, x, mode, u, records)
+        if decision is not None:
+            self.memory = decision.memory
+        if records:
+            self._log(t, records[0].before, records[0].mode_before, u_before)
+            for r in records:
+                self._log(t, r.after, r.mode_after, u)
+            self._add_records(records)
+        else:
+            self._log(t, x, mode, u)
+        self.x, self.mode, self.u = x, mode, u
+
+    def _handle(self, kind, t, x: WalkerState) -> None:
+        """The plant's witness handlers (drake_slip.exact._Engine._handle)."""
+        mode, u = self.mode, self.u
+        records: list[EventRecord] = []
+        if kind is _ONSET:
+            new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
+            if new_mode is Mode.STICK:  # at the cone's edge: slide the way it is heading
+                new_mode = slip_direction(x, u, self.p)
+            records.append(self._record(t, EventKind.SLIP_ONSET, x, Mode.STICK, x, new_mode))
+            x_new = x
+        elif kind is _SLIP_END:
+            x_new, new_mode = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
+            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, new_mode))
+        elif kind is _TOUCHDOWN:
+            landing = regulating_landing(x.x_c_dot, self.p, self.gait)
+            x_new, new_mode = self._step(t, x, mode, landing, EventKind.HEEL_STRIKE, u, records)
+        else:  # a patch edge: no event, the flow continues with the new mu
+            self._log(t, x, mode, u)
+            self.t, self.x = t, x
+            return
+        self._log(t, x, mode, u)
+        for r in records:
+            self._log(t, r.after, r.mode_after, u)
+        self._add_records(records)
+        self.t, self.x, self.mode = t, x_new, new_mode
+
+    # -- integration ---------------------------------------------------------------------------
+
+    def _rhs(self, t, y):
+        self.evaluations += 1
+        return flow(WalkerState._make(y.tolist()), self.u, self.p, self.mode, self.mu)
+
+    def _events(self) -> list[tuple[str, object]]:
+        """The guards of the current mode, as (kind, event function)."""
+        x, mode = self.x, self.mode
+        events = [(_FALL, self._ev_fall)]
+        if mode is Mode.STICK:
+            events.append((_ONSET, self._ev_onset))
+        else:
+            sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
+            # Drake's slip-end witness goes from > 0 to <= 0: a slide starting at rest the wrong way
+            # is not its event (the next tick ends it, _slide_is_over).
+            acc = analysis.foot_acceleration(x.delta, self.u, self.p, mode, self.mu)
+            if not (x.x_f_dot == 0.0 and sign * acc < 0.0):
+                events.append((_SLIP_END, self._ev_end_forward if sign > 0 else self._ev_end_backward))
+            i = bisect.bisect_right(self.edges, x.x_f)  # edges[i - 1] <= x_f < edges[i]
+            if i > 0:  # backward across edges[i - 1]: x_f - e from >= 0 to < 0
+                events.append((_EDGE, _edge_event(self.edges[i - 1], -1.0)))
+            if i < len(self.edges):  # forward across edges[i]: x_f - e from < 0 to >= 0
+                events.append((_EDGE, _edge_event(self.edges[i], 1.0)))
+        if self.trigger is not None:
+            events.append((_TOUCHDOWN, self._ev_touchdown))
+        return events
+
+    def _integrate(self, target: float, events):
+        """solve_ivp over [self.t, target]: (state at the first event or at target, its time, kind or None)."""
+        self.calls += 1
+        sol = solve_ivp(
+            self._rhs, (self.t, target), list(self.x), method=METHOD, rtol=RTOL, atol=ATOL,
+            events=[fn for _, fn in events],
+        )  # fmt: skip
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed at t = {self.t} s: {sol.message}")
+        if sol.status == 1:  # a terminal event: the earliest (ties by the exact engine's priority)
+            found = [
+                (float(te[0]), _PRIORITY[kind], j)
+                for j, ((kind, _), te) in enumerate(zip(events, sol.t_events, strict=True))
+                if te.size
+            ]
+            t_ev, _, j = min(found)
+            x = WalkerState(*(float(v) for v in sol.y_events[j][0]))
+            self._event_fn = events[j][1]
+            return x, t_ev, events[j][0]
+        return WalkerState(*(float(v) for v in sol.y[:, -1])), target, None
+
+    def _missed_edge(self, events, x_new: WalkerState, t_ev: float, kind):
+        """solve_ivp only compares an event function's signs at step ends: a foot that crosses a
+        patch edge and stops within one step (x_f then goes back, as mu was not switched) hides
+        the crossing. x_f is monotone until the foot stops, so a crossing shows in the signs at
+        the start and at the first event; if it does, integrate to that event again with only the
+        edge's guard, which then changes sign over the last step and is located."""
+        y0, y1 = list(self.x), list(x_new)
+        for k, fn in events:
+            if k is not _EDGE:
+                continue
+            # forward edges start with x_f - e < 0, backward ones with x_f - e >= 0 (see _events)
+            crossed = fn(t_ev, y1) >= 0.0 if fn.direction > 0 else fn(t_ev, y1) < 0.0
+            if crossed and fn(self.t, y0) != 0.0:
+                found = self._integrate(t_ev, [(k, fn)])
+                if found[2] is _EDGE:
+                    return found
+        return x_new, t_ev, kind
+
+    def _snap_to_edge(self, x: WalkerState, fn) -> WalkerState:
+        """Put a foot that has just crossed a patch edge (event function `fn`) on its far side, so
+        that mu_at(x_f) is the new mu: the root is located to round-off, on either side."""
+        e = fn.edge
+        if fn.direction > 0:  # forward: crossed e when x_f >= e (mu_at takes the right side at e)
+            return x if x.x_f >= e else x._replace(x_f=e)
+        return x if x.x_f < e else x._replace(x_f=math.nextafter(e, -math.inf))  # backward: x_f < e
+
+    def _advance(self, target: float) -> bool:
+        """Integrate to `target` [s], handling every event before it; False if the walker fell.
+
+        A witness event less than TIE before `target` is deferred: the integration goes on to the
+        tick without that guard, and the event is handled just after the tick (`_still_pending`).
+        """
+        pending, self.pending = self.pending, None  # deferred by the previous call, before this tick
+        deferred = None
+        for _ in range(_MAX_EVENTS_AT_ONCE):
+            if target - self.t <= 0.0:  # t = 0: the first tick comes before any fall check
+                self.pending = deferred
+                return True
+            x = self.x
+            if abs(x.delta) > self.reach:  # a reset beyond the reach: a fall now
+                self._fall(self.t, x)
+                return False
+            self.mu = self.terrain.mu_at(x.x_f)
+            if pending is not None:
+                kind, pending = pending, None
+                if self._still_pending(kind):
+                    self._handle(kind, self.t, x)
+                    continue
+            events = self._events()
+            if deferred is not None:
+                events = [(k, fn) for k, fn in events if k not in _WITNESSES]
+            x_new, t_ev, kind = self._integrate(target, events)
+            if self.mode is not Mode.STICK and kind is not _EDGE:
+                x_new, t_ev, kind = self._missed_edge(events, x_new, t_ev, kind)
+            if kind is None:
+                self.t, self.x, self.pending = target, x_new, deferred
+                return True
+            if kind in _WITNESSES and t_ev > target - TIE:
+                deferred = kind
+                self.t, self.x = t_ev, x_new
+                continue
+            if kind is _FALL:
+                self._fall(t_ev, x_new)
+                return False
+            if kind is _EDGE:
+                x_new = self._snap_to_edge(x_new, self._event_fn)
+            self._handle(kind, t_ev, x_new)
+        raise RuntimeError(f"no progress at t = {self.t} s: more than {_MAX_EVENTS_AT_ONCE} events at once")
+
+    def _still_pending(self, kind: str) -> bool:
+        """A witness crossed less than TIE before the tick and still on its far side after it."""
+        x, mode = self.x, self.mode
+        if kind is _TOUCHDOWN:
+            g = x.delta - self.trigger
+            return 0.0 <= g <= 1e-6 and x.delta_dot > 0.0  # not moved away by a step at the tick
+        if kind is _ONSET:
+            return mode is Mode.STICK and analysis.friction_cone_margin(x.delta, self.u, self.p, self.mu) <= 0.0
+        sign = {Mode.SLIP_FORWARD: 1.0, Mode.SLIP_BACKWARD: -1.0}.get(mode, 0.0)
+        return sign != 0.0 and sign * x.x_f_dot <= 0.0
+
+    def _fall(self, t, x) -> None:
+        self._log(t, x, self.mode, self.u)
+        self.t, self.x, self.fell = t, x, True
+        self.message = f"fell: |delta| = {abs(x.delta):.3f} m exceeds the leg reach {self.reach} m"
+
+    def run(self) -> None:
+        h, t_end = self.h, self.t_end
+        k = 0
+        while True:
+            t_k = k * h
+            if not self._advance(min(t_k, t_end)):
+                return
+            if t_k >= t_end:
+                break
+            self._tick(t_k)
+            k += 1
+        self._log(self.t, self.x, self.mode, self.u)
+
+
+def run_scipy(config, *, stats: dict | None = None) -> SimulationResult:
+    """Simulate a scenario (a `scenarios.ScenarioConfig` with a sampled controller) with solve_ivp.
+
+    The same `SimulationResult` as `exact.run_exact(config)`, event times to the integrator's
+    accuracy. `stats`, if given, receives the number of solve_ivp calls and derivative evaluations.
+    """
+    engine = _Baseline(config)
+    engine.run()
+    if stats is not None:
+        stats.update(calls=engine.calls, evaluations=engine.evaluations)
+    return result_from_records(
+        config, engine.records, engine.logs(), engine.x, engine.mode, engine.t, fell=engine.fell, message=engine.message
+    )
