@@ -96,6 +96,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--scenario", default="paper-example", help="scenario name (see `drake-slip scenarios`)")
     sim.add_argument("--out", default="drake_slip_out", help="output folder (default ./drake_slip_out)")
     sim.add_argument("--json", dest="json_file", default=None, help="also write the result JSON to this file")
+    sim.add_argument(
+        "--engine",
+        choices=("drake", "exact"),
+        default="drake",
+        help="drake: the Drake diagram (and replay.html); exact: the closed-form hybrid engine (no replay)",
+    )
     sim.add_argument("--duration", type=_finite, default=None, help="simulated time [s] (default: the scenario's)")
     sim.add_argument(
         "--step-model",
@@ -321,17 +327,28 @@ def _simulate(args) -> int:
     out = Path(args.out)
     replay, result_json = out / "replay.html", out / "result.json"
     figures = [out / name for name in plots.RUN_FIGURES]
-    json_files = [result_json] + ([Path(args.json_file)] if args.json_file else [])
-    check_writable([replay, *figures, *json_files], force=args.force)
+    json_files = [result_json]
+    if args.json_file and Path(args.json_file).resolve() != result_json.resolve():
+        json_files.append(Path(args.json_file))
+    if args.engine == "exact":
+        if args.meshcat:
+            raise UsageError("--meshcat needs --engine drake (the exact engine has no Drake diagram to show)")
+        from drake_slip.exact import run_exact
 
-    meshcat = make_local_meshcat(port=args.port, quiet=not args.meshcat)
-    if args.meshcat:
-        print(f"Meshcat (live): {meshcat.web_url()}", flush=True)
-    result = run_scenario(config, meshcat=meshcat, realtime_rate=args.realtime_rate if args.meshcat else 0.0)
-    atomic_write_text(replay, meshcat.StaticHtml())
+        check_writable([*figures, *json_files], force=args.force)
+        result = run_exact(config)
+        written = []
+    else:
+        check_writable([replay, *figures, *json_files], force=args.force)
+        meshcat = make_local_meshcat(port=args.port, quiet=not args.meshcat)
+        if args.meshcat:
+            print(f"Meshcat (live): {meshcat.web_url()}", flush=True)
+        result = run_scenario(config, meshcat=meshcat, realtime_rate=args.realtime_rate if args.meshcat else 0.0)
+        atomic_write_text(replay, meshcat.StaticHtml())
+        written = [replay]
     for path in json_files:
         result.write_json(path)
-    written = [replay, *json_files, *plots.write_run_figures(result, out)]
+    written += [*json_files, *plots.write_run_figures(result, out)]
     s = result.summary
     print(
         f"{result.scenario}: {result.outcome} after {s['duration']:.3f} s: {s['steps']} steps "
@@ -441,6 +458,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("drake-slip: interrupted", file=sys.stderr)
         return 130
+    except OSError as e:  # permission denied, disk full, ...: not the input's fault, still one line
+        print(f"drake-slip: error: {e}", file=sys.stderr)
+        return 1
     except SimulationError as e:  # the run itself went wrong, not the input
         print(f"drake-slip: simulation failed: {e}", file=sys.stderr)
         return 1

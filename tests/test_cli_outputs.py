@@ -112,3 +112,17 @@ def test_simulate_meshcat_serves_live_on_localhost_until_interrupted(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_simulate_with_the_exact_engine_matches_drake(tmp_path):
+    """`simulate --engine exact` writes the same outcome and event sequence as the Drake diagram (no replay)."""
+    assert main(["simulate", "--engine", "exact", "--duration", "2.0", "--out", str(tmp_path / "exact")]) == 0
+    assert main(["simulate", "--duration", "2.0", "--out", str(tmp_path / "drake")]) == 0
+    exact = json.loads((tmp_path / "exact" / "result.json").read_text())
+    drake = json.loads((tmp_path / "drake" / "result.json").read_text())
+    assert exact["outcome"] == drake["outcome"] == "recovered"
+    assert [(e["kind"], e["mode"]) for e in exact["events"]] == [(e["kind"], e["mode"]) for e in drake["events"]]
+    for a, b in zip(exact["events"], drake["events"], strict=True):
+        assert a["t"] == pytest.approx(b["t"], abs=1e-6)
+    assert not (tmp_path / "exact" / "replay.html").exists()
+    assert main(["simulate", "--engine", "exact", "--meshcat", "--out", str(tmp_path / "x")]) == 2
