@@ -37,7 +37,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from drake_slip import analysis
+from drake_slip import analysis, hybrid
 from drake_slip.errors import CHATTERING, SimulationError
 from drake_slip.exact import TIE, result_from_records
 from drake_slip.hybrid import (
@@ -46,9 +46,6 @@ from drake_slip.hybrid import (
     WalkerState,
     flow,
     saturate,
-    slip_direction,
-    slip_end_reset,
-    step_reset,
 )
 from drake_slip.labels import Mode
 from drake_slip.policy import Memory, decide
@@ -132,9 +129,6 @@ class _Baseline:
             "applied_cop_offset": (a[0].copy(), a[6:7]),
         }
 
-    def _record(self, t, kind, before, mode_before, after, mode_after) -> EventRecord:
-        return EventRecord(t, kind, before, mode_before, after, mode_after, self.terrain.mu_at(after.x_f))
-
     def _add_records(self, records: list) -> None:
         self.records.extend(records)
         self._times.extend(r.t for r in records)
@@ -149,27 +143,6 @@ class _Baseline:
 
     # -- the plant's rules (TwoMassLipmPlant, as drake_slip.exact repeats them) -------------------
 
-    def _check_cone(self, t, x: WalkerState, mode: Mode, u: float, records: list) -> Mode:
-        if mode is not Mode.STICK:
-            return mode
-        new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
-        if new_mode is not Mode.STICK:
-            records.append(self._record(t, EventKind.SLIP_ONSET, x, mode, x, new_mode))
-        return new_mode
-
-    def _step(self, t, x, mode, landing_delta, kind, u, records):
-        recovery = kind is EventKind.RECOVERY_STEP
-        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model, recovery=recovery)
-        records.append(self._record(t, kind, x, mode, x_new, mode_new))
-        return x_new, self._check_cone(t, x_new, mode_new, u, records)
-
-    def _slide_is_over(self, x: WalkerState, mode: Mode, u: float) -> bool:
-        sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
-        if sign * x.x_f_dot < 0.0:
-            return True
-        acc = analysis.foot_acceleration(x.delta, u, self.p, mode, self.terrain.mu_at(x.x_f))
-        return x.x_f_dot == 0.0 and sign * acc < 0.0
-
     def _tick(self, t: float) -> None:
         """The plant's sample update with the controller's decision (drake_slip.exact._Engine._tick)."""
         x, mode, u_before = self.x, self.mode, self.u
@@ -181,13 +154,7 @@ class _Baseline:
         else:
             u, request = self.u_open, None
         records: list[EventRecord] = []
-        if request is not None and request.now > 0.5:
-            x, mode = self._step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u, records)
-        elif mode is not Mode.STICK and self._slide_is_over(x, mode, u):
-            x_new, mode_new = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
-            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, mode_new))
-            x, mode = x_new, mode_new
-        mode = self._check_cone(t, x, mode, u, records)
+        x, mode = hybrid.sample(t, x, mode, u, request, self.p, self.terrain, self.step_model, records)
         if decision is not None:
             self.memory = decision.memory
         if records:
@@ -204,17 +171,15 @@ class _Baseline:
         mode, u = self.mode, self.u
         records: list[EventRecord] = []
         if kind is _ONSET:
-            new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
-            if new_mode is Mode.STICK:  # at the cone's edge: slide the way it is heading
-                new_mode = slip_direction(x, u, self.p)
-            records.append(self._record(t, EventKind.SLIP_ONSET, x, Mode.STICK, x, new_mode))
+            new_mode = hybrid.start_slip(t, x, u, self.p, self.terrain, records)
             x_new = x
         elif kind is _SLIP_END:
-            x_new, new_mode = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
-            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, new_mode))
+            x_new, new_mode = hybrid.end_slip(t, x, mode, u, self.p, self.terrain, records)
         elif kind is _TOUCHDOWN:
             landing = regulating_landing(x.x_c_dot, self.p, self.gait)
-            x_new, new_mode = self._step(t, x, mode, landing, EventKind.HEEL_STRIKE, u, records)
+            x_new, new_mode = hybrid.take_step(
+                t, x, mode, landing, EventKind.HEEL_STRIKE, u, self.p, self.terrain, self.step_model, records
+            )
         else:  # a patch edge: no event, the flow continues with the new mu
             self._log(t, x, mode, u)
             self.t, self.x = t, x

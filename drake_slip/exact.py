@@ -18,9 +18,9 @@ Every decision and reset is the project's own pure function, called as the Drake
 `policy.decide` at each tick, `hybrid.saturate`, `hybrid.step_reset`, `hybrid.slip_end_reset`,
 `hybrid.slip_direction`, `analysis.mode_at_rest`, `walking.regulating_landing`. The tick logic is
 the plant's `_on_sample` (all updates at one instant see the pre-update state, DRAKE_NOTES 2) and
-the witness handlers are `_on_slip_onset`, `_on_slip_end` and `_on_touchdown`; their few lines of
-glue (`_check_cone`, `_step`, `_slide_is_over`) are methods of the Drake LeafSystem, so they are
-repeated here line for line, as is `result.build_result` (`result_from_records`).
+the witness handlers are `_on_slip_onset`, `_on_slip_end` and `_on_touchdown`: all of them call
+the event rules of `drake_slip.hybrid` (`sample`, `start_slip`, `end_slip`, `take_step`) that this
+engine calls, and both build their result with `result.result_from_records`.
 
 Timing conventions, chosen to match the Drake diagram:
 
@@ -61,20 +61,17 @@ import math
 
 import numpy as np
 
-from drake_slip import analysis
+from drake_slip import analysis, hybrid
 from drake_slip.errors import CHATTERING, SimulationError
 from drake_slip.hybrid import (
     EventKind,
     EventRecord,
     WalkerState,
     saturate,
-    slip_direction,
-    slip_end_reset,
-    step_reset,
 )
 from drake_slip.labels import Mode
 from drake_slip.policy import Memory, decide
-from drake_slip.result import STEP_EVENTS, SimulationResult, event_dict, region_history
+from drake_slip.result import SimulationResult, result_from_records
 from drake_slip.walking import regulating_landing
 
 __all__ = ["TIE", "run_exact", "result_from_records", "flow_state"]
@@ -268,34 +265,6 @@ class _Engine:
 
     # -- the plant's rules ---------------------------------------------------------------------
 
-    def _record(self, t, kind, before, mode_before, after, mode_after) -> EventRecord:
-        return EventRecord(t, kind, before, mode_before, after, mode_after, self.terrain.mu_at(after.x_f))
-
-    def _check_cone(self, t, x: WalkerState, mode: Mode, u: float, records: list) -> Mode:
-        """TwoMassLipmPlant._check_cone: a resting foot outside the friction cone starts to slide now."""
-        if mode is not Mode.STICK:
-            return mode
-        new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
-        if new_mode is not Mode.STICK:
-            records.append(self._record(t, EventKind.SLIP_ONSET, x, mode, x, new_mode))
-        return new_mode
-
-    def _step(self, t, x, mode, landing_delta, kind, u, records):
-        """TwoMassLipmPlant._step: the foot lands (hybrid.step_reset), then the cone check."""
-        recovery = kind is EventKind.RECOVERY_STEP
-        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model, recovery=recovery)
-        records.append(self._record(t, kind, x, mode, x_new, mode_new))
-        return x_new, self._check_cone(t, x_new, mode_new, u, records)
-
-    def _slide_is_over(self, x: WalkerState, mode: Mode, u: float) -> bool:
-        """TwoMassLipmPlant._slide_is_over: a 'slide' against its mode's direction, or at rest and
-        pushed against it, has ended (the slip-end witness never sees it)."""
-        sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
-        if sign * x.x_f_dot < 0.0:
-            return True
-        acc = analysis.foot_acceleration(x.delta, u, self.p, mode, self.terrain.mu_at(x.x_f))
-        return x.x_f_dot == 0.0 and sign * acc < 0.0
-
     def _add_records(self, records: list) -> None:
         """Keep the records; fail like diagram.make_simulator's monitor on event chattering."""
         self.records.extend(records)
@@ -321,13 +290,7 @@ class _Engine:
         else:
             u, request = self.u_open, None
         records: list[EventRecord] = []
-        if request is not None and request.now > 0.5:
-            x, mode = self._step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u, records)
-        elif mode is not Mode.STICK and self._slide_is_over(x, mode, u):
-            x_new, mode_new = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
-            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, mode_new))
-            x, mode = x_new, mode_new
-        mode = self._check_cone(t, x, mode, u, records)
+        x, mode = hybrid.sample(t, x, mode, u, request, self.p, self.terrain, self.step_model, records)
         if decision is not None:
             self.memory = decision.memory
         if records:
@@ -345,17 +308,15 @@ class _Engine:
         mode, u = self.mode, self.u
         records: list[EventRecord] = []
         if kind is _ONSET:  # TwoMassLipmPlant._on_slip_onset
-            new_mode = analysis.mode_at_rest(x.delta, u, self.p, self.terrain.mu_at(x.x_f))
-            if new_mode is Mode.STICK:  # at the cone's edge: slide the way it is heading
-                new_mode = slip_direction(x, u, self.p)
-            records.append(self._record(t, EventKind.SLIP_ONSET, x, Mode.STICK, x, new_mode))
+            new_mode = hybrid.start_slip(t, x, u, self.p, self.terrain, records)
             x_new = x
         elif kind is _SLIP_END:  # TwoMassLipmPlant._on_slip_end
-            x_new, new_mode = slip_end_reset(x, u, self.p, self.terrain.mu_at(x.x_f))
-            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, new_mode))
+            x_new, new_mode = hybrid.end_slip(t, x, mode, u, self.p, self.terrain, records)
         elif kind is _TOUCHDOWN:  # TwoMassLipmPlant._on_touchdown with PeriodicGait's landing
             landing = regulating_landing(x.x_c_dot, self.p, self.gait)
-            x_new, new_mode = self._step(t, x, mode, landing, EventKind.HEEL_STRIKE, u, records)
+            x_new, new_mode = hybrid.take_step(
+                t, x, mode, landing, EventKind.HEEL_STRIKE, u, self.p, self.terrain, self.step_model, records
+            )
         else:  # a patch edge: no event, the flow continues with the new mu
             self._log(t, x, mode, u)
             self.t, self.x = t, x
@@ -543,40 +504,6 @@ class _Engine:
 
 # ---------------------------------------------------------------------------------------------
 # Result
-
-
-def result_from_records(
-    config, records, logs: dict, x_end: WalkerState, mode_end: Mode, t_end: float, *, fell: bool, message: str
-) -> SimulationResult:
-    """`result.build_result` from plain data: event records, logs {name: (times, data)}, the final
-    state, mode and time [s] (instead of a Drake context and handles)."""
-    records = list(records)
-    if fell:
-        records.append(
-            EventRecord(t_end, EventKind.FALL, x_end, mode_end, x_end, mode_end, config.terrain.mu_at(x_end.x_f))
-        )
-    events = [event_dict(r, config.params, config.terrain) for r in records]
-    logs = dict(logs)
-    if "region" not in logs:
-        logs["region"] = (logs["state"][0], region_history(logs["state"][1], logs["contact_mode"][1], config))
-    kinds = [r.kind for r in records]
-    started_sliding = logs["contact_mode"][1].size > 0 and logs["contact_mode"][1][0, 0] != Mode.STICK
-    slips = kinds.count(EventKind.SLIP_ONSET) + int(started_sliding)
-    outcome = "fell" if fell else ("recovered" if slips else "walking")
-    x0 = config.start()
-    summary = {
-        "distance_walked": x_end.x_c - x0[0],
-        "steps": sum(kinds.count(k) for k in STEP_EVENTS),
-        "heel_strikes": kinds.count(EventKind.HEEL_STRIKE),
-        "slips": slips,
-        "recovery_steps": kinds.count(EventKind.RECOVERY_STEP),
-        "duration": t_end,
-    }
-    termination = message or f"reached the final time {t_end:g} s"
-    for key, value in summary.items():
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ValueError(f"summary.{key} is not finite ({value}): the simulation diverged")
-    return SimulationResult(config.name, outcome, config, events, logs, summary, termination)
 
 
 def run_exact(config, *, coast: bool = True) -> SimulationResult:

@@ -147,3 +147,73 @@ def step_reset(
     if step_model == "at_rest" or not recovery or x.x_f_dot == 0.0:
         return WalkerState(x.x_c, x.x_c_dot, x.x_c - landing_delta, 0.0), Mode.STICK
     return x._replace(x_f=x.x_c - landing_delta), mode
+
+
+# ---------------------------------------------------------------------------------------------
+# The plant's event rules, shared by the Drake plant, the exact engine and the scipy baseline.
+# Each returns the new state and mode and appends the EventRecords it makes to `records`.
+
+
+def _record(t, kind, before, mode_before, after, mode_after, terrain) -> EventRecord:
+    return EventRecord(t, kind, before, mode_before, after, mode_after, terrain.mu_at(after.x_f))
+
+
+def check_cone(t: float, x: WalkerState, mode: Mode, u_r: float, p: WalkerParams, terrain, records: list) -> Mode:
+    """A resting foot outside the friction cone starts to slide now (a SLIP_ONSET record)."""
+    if mode is not Mode.STICK:
+        return mode
+    new_mode = analysis.mode_at_rest(x.delta, u_r, p, terrain.mu_at(x.x_f))
+    if new_mode is not Mode.STICK:
+        records.append(_record(t, EventKind.SLIP_ONSET, x, mode, x, new_mode, terrain))
+    return new_mode
+
+
+def take_step(t, x: WalkerState, mode: Mode, landing_delta: float, kind: EventKind, u_r: float, p: WalkerParams,
+              terrain, step_model: str, records: list) -> tuple[WalkerState, Mode]:  # fmt: skip
+    """A step (heel strike or recovery step, `kind`) lands by step_reset; then the cone decides."""
+    recovery = kind is EventKind.RECOVERY_STEP
+    x_new, mode_new = step_reset(x, mode, landing_delta, step_model, recovery=recovery)
+    records.append(_record(t, kind, x, mode, x_new, mode_new, terrain))
+    return x_new, check_cone(t, x_new, mode_new, u_r, p, terrain, records)
+
+
+def slide_is_over(x: WalkerState, mode: Mode, u_r: float, p: WalkerParams, terrain) -> bool:
+    """A 'slide' against its mode's direction, or at rest and pushed against it, has ended.
+
+    The slip-end witness needs a foot speed of the right sign first; a slide that stops right at
+    its onset (or a slip set on a resting foot) never gives it one, so the next sample ends it.
+    """
+    sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
+    if sign * x.x_f_dot < 0.0:
+        return True
+    acc = analysis.foot_acceleration(x.delta, u_r, p, mode, terrain.mu_at(x.x_f))
+    return x.x_f_dot == 0.0 and sign * acc < 0.0
+
+
+def end_slip(t, x: WalkerState, mode: Mode, u_r: float, p: WalkerParams, terrain, records: list):
+    """The sliding foot stops (slip_end_reset): it sticks or slides the other way (a SLIP_END record)."""
+    x_new, mode_new = slip_end_reset(x, u_r, p, terrain.mu_at(x.x_f))
+    records.append(_record(t, EventKind.SLIP_END, x, mode, x_new, mode_new, terrain))
+    return x_new, mode_new
+
+
+def start_slip(t, x: WalkerState, u_r: float, p: WalkerParams, terrain, records: list) -> Mode:
+    """The slip-onset witness fired: the foot slides by the cone, or (localized a hair before the
+    edge) the way it is heading (a SLIP_ONSET record)."""
+    new_mode = analysis.mode_at_rest(x.delta, u_r, p, terrain.mu_at(x.x_f))
+    if new_mode is Mode.STICK:
+        new_mode = slip_direction(x, u_r, p)
+    records.append(_record(t, EventKind.SLIP_ONSET, x, Mode.STICK, x, new_mode, terrain))
+    return new_mode
+
+
+def sample(t, x: WalkerState, mode: Mode, u_r: float, request, p: WalkerParams, terrain, step_model: str,
+           records: list) -> tuple[WalkerState, Mode]:  # fmt: skip
+    """A control sample with the new ankle input u_r: a requested recovery step lands now, else a
+    slide that is over ends; then a resting foot outside the cone starts to slide."""
+    if request is not None and request.now > 0.5:
+        x, mode = take_step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u_r, p, terrain, step_model,
+                            records)  # fmt: skip
+    elif mode is not Mode.STICK and slide_is_over(x, mode, u_r, p, terrain):
+        x, mode = end_slip(t, x, mode, u_r, p, terrain, records)
+    return x, check_cone(t, x, mode, u_r, p, terrain, records)

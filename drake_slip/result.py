@@ -91,19 +91,18 @@ def region_history(states: np.ndarray, modes: np.ndarray, config) -> np.ndarray:
     return np.asarray(regions, dtype=float).reshape(1, -1)
 
 
-def build_result(config, handles, root_context, *, fell: bool, message: str) -> SimulationResult:
-    plant = handles.plant
-    plant_context = plant.GetMyContextFromRoot(root_context)
-    records = list(plant.get_events(plant_context))
-    t_end = root_context.get_time()
+def result_from_records(
+    config, records, logs: dict, x_end: WalkerState, mode_end: Mode, t_end: float, *, fell: bool, message: str
+) -> SimulationResult:
+    """`result.build_result` from plain data: event records, logs {name: (times, data)}, the final
+    state, mode and time [s] (instead of a Drake context and handles)."""
+    records = list(records)
     if fell:
-        x, mode = plant.get_state(plant_context), plant.get_mode(plant_context)
-        records.append(EventRecord(t_end, EventKind.FALL, x, mode, x, mode, config.terrain.mu_at(x.x_f)))
+        records.append(
+            EventRecord(t_end, EventKind.FALL, x_end, mode_end, x_end, mode_end, config.terrain.mu_at(x_end.x_f))
+        )
     events = [event_dict(r, config.params, config.terrain) for r in records]
-    logs = {}
-    for name, logger in handles.loggers.items():
-        log = logger.FindLog(root_context)
-        logs[name] = (log.sample_times().copy(), log.data().copy())
+    logs = dict(logs)
     if "region" not in logs:
         logs["region"] = (logs["state"][0], region_history(logs["state"][1], logs["contact_mode"][1], config))
     kinds = [r.kind for r in records]
@@ -112,12 +111,11 @@ def build_result(config, handles, root_context, *, fell: bool, message: str) -> 
     slips = kinds.count(EventKind.SLIP_ONSET) + int(started_sliding)
     outcome = "fell" if fell else ("recovered" if slips else "walking")
     x0 = config.start()
-    x_end = plant.get_state(plant_context)
     summary = {
         "distance_walked": x_end.x_c - x0[0],
         "steps": sum(kinds.count(k) for k in STEP_EVENTS),
         "heel_strikes": kinds.count(EventKind.HEEL_STRIKE),
-        "slips": slips,  # slip onsets, and one more if the run started sliding
+        "slips": slips,
         "recovery_steps": kinds.count(EventKind.RECOVERY_STEP),
         "duration": t_end,
     }
@@ -126,3 +124,17 @@ def build_result(config, handles, root_context, *, fell: bool, message: str) -> 
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"summary.{key} is not finite ({value}): the simulation diverged")
     return SimulationResult(config.name, outcome, config, events, logs, summary, termination)
+
+
+def build_result(config, handles, root_context, *, fell: bool, message: str) -> SimulationResult:
+    """The result of a Drake run: the plant's event log, the loggers and the final state."""
+    plant = handles.plant
+    plant_context = plant.GetMyContextFromRoot(root_context)
+    logs = {}
+    for name, logger in handles.loggers.items():
+        log = logger.FindLog(root_context)
+        logs[name] = (log.sample_times().copy(), log.data().copy())
+    return result_from_records(
+        config, plant.get_events(plant_context), logs, plant.get_state(plant_context), plant.get_mode(plant_context),
+        root_context.get_time(), fell=fell, message=message,
+    )  # fmt: skip

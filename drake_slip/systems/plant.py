@@ -13,20 +13,8 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
-from drake_slip import analysis
-from drake_slip.hybrid import (
-    STEP_MODELS,
-    EventKind,
-    EventLog,
-    EventRecord,
-    StepRequest,
-    WalkerState,
-    flow,
-    saturate,
-    slip_direction,
-    slip_end_reset,
-    step_reset,
-)
+from drake_slip import analysis, hybrid
+from drake_slip.hybrid import STEP_MODELS, EventKind, EventLog, EventRecord, StepRequest, WalkerState, flow, saturate
 from drake_slip.labels import Mode
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.validation import require_finite, require_positive
@@ -283,9 +271,6 @@ class TwoMassLipmPlant(LeafSystem):
 
     # -- Events ---------------------------------------------------------------------------------
 
-    def _record(self, t, kind, before, mode_before, after, mode_after) -> EventRecord:
-        return EventRecord(t, kind, before, mode_before, after, mode_after, self.terrain.mu_at(after.x_f))
-
     # Handlers read the state being written, not the Context: when several of this system's
     # events fire at one instant (a witness at a control sample), Drake passes them the same
     # `state` in turn, so each one composes on the previous one's result.
@@ -306,40 +291,23 @@ class TwoMassLipmPlant(LeafSystem):
     def _u_for_event(self, context, held: float) -> float:
         return held if self.control_period else self._commanded_u(context)
 
-    def _check_cone(self, t, x: WalkerState, mode: Mode, u: float, records: list) -> Mode:
-        """A resting foot outside the friction cone starts to slide now."""
-        if mode is not Mode.STICK:
-            return mode
-        new_mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
-        if new_mode is not Mode.STICK:
-            records.append(self._record(t, EventKind.SLIP_ONSET, x, mode, x, new_mode))
-        return new_mode
-
-    def _step(self, t, x: WalkerState, mode: Mode, landing_delta: float, kind: EventKind, u: float, records):
-        recovery = kind is EventKind.RECOVERY_STEP
-        x_new, mode_new = step_reset(x, mode, landing_delta, self.step_model, recovery=recovery)
-        records.append(self._record(t, kind, x, mode, x_new, mode_new))
-        return x_new, self._check_cone(t, x_new, mode_new, u, records)
-
     def _on_slip_onset(self, context, event, state):
         x, mode, held = self._read(state)
         if mode is not Mode.STICK:  # an earlier event at this instant already changed the mode
             return
-        u = self._u_for_event(context, held)
-        new_mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
-        if new_mode is Mode.STICK:  # localized a hair before the edge: slide the way it is heading
-            new_mode = slip_direction(x, u, self.params)
-        self._write(state, x, new_mode, [self._record(context.get_time(), EventKind.SLIP_ONSET, x, mode, x, new_mode)])
+        records = []
+        new_mode = hybrid.start_slip(context.get_time(), x, self._u_for_event(context, held), self.params,
+                                     self.terrain, records)  # fmt: skip
+        self._write(state, x, new_mode, records)
 
     def _on_slip_end(self, context, event, state):
         x, mode, held = self._read(state)
         if mode is Mode.STICK:
             return
-        u = self._u_for_event(context, held)
-        x_new, mode_new = slip_end_reset(x, u, self.params, self.terrain.mu_at(x.x_f))
-        self._write(
-            state, x_new, mode_new, [self._record(context.get_time(), EventKind.SLIP_END, x, mode, x_new, mode_new)]
-        )
+        records = []
+        x, mode = hybrid.end_slip(context.get_time(), x, mode, self._u_for_event(context, held), self.params,
+                                  self.terrain, records)  # fmt: skip
+        self._write(state, x, mode, records)
 
     def _on_touchdown(self, context, event, state):
         if not self._landing_in.HasValue(context):
@@ -347,40 +315,21 @@ class TwoMassLipmPlant(LeafSystem):
         x, mode, held = self._read(state)
         records = []
         landing = float(self._landing_in.Eval(context)[0])
-        x, mode = self._step(
-            context.get_time(), x, mode, landing, EventKind.HEEL_STRIKE, self._u_for_event(context, held), records
-        )
+        x, mode = hybrid.take_step(context.get_time(), x, mode, landing, EventKind.HEEL_STRIKE,
+                                   self._u_for_event(context, held), self.params, self.terrain, self.step_model,
+                                   records)  # fmt: skip
         self._write(state, x, mode, records)
 
     def _on_sample(self, context, state):
-        t = context.get_time()
         u = self._commanded_u(context)
         if self.control_period:
             state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
         x, mode, _ = self._read(state)
         records = []
-        request = self._step_request(context)
-        if request is not None and request.now > 0.5:
-            x, mode = self._step(t, x, mode, request.landing_delta, EventKind.RECOVERY_STEP, u, records)
-        elif mode is not Mode.STICK and self._slide_is_over(x, mode, u):
-            x_new, mode_new = slip_end_reset(x, u, self.params, self.terrain.mu_at(x.x_f))
-            records.append(self._record(t, EventKind.SLIP_END, x, mode, x_new, mode_new))
-            x, mode = x_new, mode_new
-        mode = self._check_cone(t, x, mode, u, records)
+        x, mode = hybrid.sample(context.get_time(), x, mode, u, self._step_request(context), self.params, self.terrain,
+                                self.step_model, records)  # fmt: skip
         if records:
             self._write(state, x, mode, records)
-
-    def _slide_is_over(self, x: WalkerState, mode: Mode, u: float) -> bool:
-        """A 'slide' against its mode's direction, or at rest and pushed against it, has ended.
-
-        The slip-end witness needs a foot speed of the right sign first; a slide that stops right
-        at its onset (or a slip set on a resting foot) never gives it one.
-        """
-        sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
-        if sign * x.x_f_dot < 0.0:
-            return True
-        acc = analysis.foot_acceleration(x.delta, u, self.params, mode, self.terrain.mu_at(x.x_f))
-        return x.x_f_dot == 0.0 and sign * acc < 0.0
 
 
 _MODES = tuple(Mode)
