@@ -252,6 +252,14 @@ def _line_label(mode: Mode, kind: str) -> str:
     return r"$\mathcal{B}_{" + _tex_sub(mode) + r"}^{\mathrm{" + kind + "}}$"
 
 
+def _region_patches(mode: Mode, regions) -> list:
+    """Legend patches of the region fills, e.g. "R_sl^s stable"."""
+    from matplotlib.patches import Patch
+
+    labels = {r: f"{_region_label(mode, r)} {_REGION_NAMES[r]}" for r in regions}
+    return [Patch(facecolor=REGION_COLORS[r], edgecolor="0.5", linewidth=0.5, label=labels[r]) for r in labels]
+
+
 def _region_label(mode: Mode, region: Region) -> str:
     return r"$\mathcal{R}_{" + _tex_sub(mode) + r"}^{\mathrm{" + _REGION_SUP[region] + "}}$"
 
@@ -621,15 +629,7 @@ def plot_regions(
     _phase_axes(ax, xlim, ylim)
     leg = None
     if legend:
-        handles = [
-            Patch(
-                facecolor=REGION_COLORS[r],
-                edgecolor="0.5",
-                linewidth=0.5,
-                label=_region_label(mode, r) + f" {_REGION_NAMES[r]}",
-            )
-            for r in Region
-        ]
+        handles = _region_patches(mode, Region)
         leg = ax.legend(handles=handles + list(lines.values()), loc="upper right", fontsize=8, framealpha=0.9)
     where = "" if mode is Mode.STICK else rf", $\mu = {mu:g}$"
     _set_title(ax, title, f"Safe, recoverable and falling sets: {_MODE_NAMES[mode]}{where}")
@@ -1230,16 +1230,7 @@ def plot_run_phase(
             )
         marks.append(EventMark(i, e["kind"], e["t"], marker=mk, jump=jump))
     if legend:
-        fill_handles = [
-            Patch(
-                facecolor=REGION_COLORS[r],
-                edgecolor="0.5",
-                linewidth=0.5,
-                label=_region_label(mode, r) + f" {_REGION_NAMES[r]}",
-            )
-            for r in Region
-            if r in background.fills
-        ]
+        fill_handles = _region_patches(mode, [r for r in Region if r in background.fills])
         handles = fill_handles + list(background.lines.values()) + list(ref.values())
         handles += [h for h in path + [m.marker for m in marks] if not h.get_label().startswith("_")]
         ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
