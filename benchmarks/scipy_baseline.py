@@ -34,30 +34,23 @@ from __future__ import annotations
 import bisect
 import math
 
-import numpy as np
 from scipy.integrate import solve_ivp
 
-from drake_slip import analysis, hybrid
-from drake_slip.errors import CHATTERING, SimulationError
+from drake_slip import analysis, exact
 from drake_slip.exact import TIE, result_from_records
 from drake_slip.hybrid import (
-    EventKind,
-    EventRecord,
     WalkerState,
     flow,
-    saturate,
 )
 from drake_slip.labels import Mode
-from drake_slip.policy import Memory, decide
 from drake_slip.result import SimulationResult
-from drake_slip.walking import regulating_landing
 
 __all__ = ["METHOD", "RTOL", "ATOL", "run_scipy"]
 
 METHOD, RTOL, ATOL = "RK45", 1e-8, 1e-10
 _MAX_EVENTS_AT_ONCE = 1000  # a guard against an event loop that makes no progress
 
-_ONSET, _SLIP_END, _TOUCHDOWN, _FALL, _EDGE = "onset", "slip_end", "touchdown", "fall", "edge"
+_ONSET, _SLIP_END, _TOUCHDOWN, _FALL, _EDGE = exact._ONSET, exact._SLIP_END, exact._TOUCHDOWN, exact._FALL, exact._EDGE
 _PRIORITY = {_FALL: 0, _ONSET: 1, _SLIP_END: 1, _TOUCHDOWN: 1, _EDGE: 2}  # ties, as drake_slip.exact
 _WITNESSES = (_ONSET, _SLIP_END, _TOUCHDOWN)  # deferred past a tick when less than TIE before it
 
@@ -74,39 +67,16 @@ def _edge_event(e: float, direction: float):
     return fn
 
 
-class _Baseline:
+class _Baseline(exact._Engine):
+    """drake_slip.exact's engine with solve_ivp in place of the closed-form segments (no coasting)."""
+
     def __init__(self, config):
-        if config.control_period is None:
-            raise ValueError("run_scipy needs a sampled controller: config.control_period must not be None")
-        self.config = c = config
-        self.p, self.terrain = c.params, c.terrain
-        self.h, self.t_end, self.reach = c.control_period, c.duration, c.max_reach
-        self.closed = c.constant_ankle is None
-        self.policy, self.step_model = c.policy, c.step_model
-        self.gait = c.gait if self.closed else None
-        self.trigger = self.gait.half_step if self.gait is not None else None
-        self.u_open = None if self.closed else saturate(c.constant_ankle, self.p)
-        self.edges = [float(e) for e in self.terrain.edges]
-        self.memory = Memory()
-        self.records: list[EventRecord] = []
-        self._times: list[float] = []
-        self.max_event_rate = c.max_event_rate
-        self.fell = False
-        self.message = ""
-        self._rows: list[tuple] = []
+        super().__init__(config, coast=False)
         self.pending: str | None = None  # a witness event found less than TIE before the last tick
-        self.mu = self.terrain.mu_at(float(c.start()[2]))  # [-] under the foot, constant over a segment
+        self.mu = self.terrain.mu_at(float(config.start()[2]))  # [-] under the foot, constant over a segment
         self._event_fn = None  # of the last terminal event
         self.calls = 0  # solve_ivp calls
         self.evaluations = 0  # derivative evaluations
-
-        # The plant's set_state(mode=None) with the held u_r = 0.
-        x = WalkerState(*(float(v) for v in c.start()))
-        if x.x_f_dot != 0.0:
-            mode = Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
-        else:
-            mode = analysis.mode_at_rest(x.delta, 0.0, self.p, self.terrain.mu_at(x.x_f))
-        self.t, self.x, self.mode, self.u = 0.0, x, mode, 0.0
 
         # Event functions of y = [x_c, x_c_dot, x_f, x_f_dot]; the segment's u and mu are read from self.
         p, trigger, reach = self.p, self.trigger, self.reach
@@ -115,80 +85,6 @@ class _Baseline:
         self._ev_end_backward = _terminal(lambda t, y: -y[3], -1.0)
         self._ev_touchdown = _terminal(lambda t, y: y[0] - y[2] - trigger, 1.0)
         self._ev_fall = _terminal(lambda t, y: abs(y[0] - y[2]) - reach, 1.0)
-
-    # -- logging and records (as drake_slip.exact) ----------------------------------------------
-
-    def _log(self, t, x: WalkerState, mode: Mode, u: float) -> None:
-        self._rows.append((t, x.x_c, x.x_c_dot, x.x_f, x.x_f_dot, float(mode), u))
-
-    def logs(self) -> dict:
-        a = np.array(self._rows, dtype=float).T
-        return {
-            "state": (a[0], a[1:5]),
-            "contact_mode": (a[0].copy(), a[5:6]),
-            "applied_cop_offset": (a[0].copy(), a[6:7]),
-        }
-
-    def _add_records(self, records: list) -> None:
-        self.records.extend(records)
-        self._times.extend(r.t for r in records)
-        t = self._times[-1]
-        recent = len(self._times) - bisect.bisect_right(self._times, t - 1.0)
-        if recent > self.max_event_rate:
-            last = self.records[-1]
-            raise SimulationError(
-                f"scenario {self.config.name}: {CHATTERING}: {recent} hybrid events in the last simulated second "
-                f"(more than {self.max_event_rate:g}); last: {last.kind.label} at t = {last.t:.6f} s"
-            )
-
-    # -- the plant's rules (TwoMassLipmPlant, as drake_slip.exact repeats them) -------------------
-
-    def _tick(self, t: float) -> None:
-        """The plant's sample update with the controller's decision (drake_slip.exact._Engine._tick)."""
-        x, mode, u_before = self.x, self.mode, self.u
-        decision = None
-        if self.closed:
-            decision = decide(self.policy, self.p, self.terrain, self.step_model, x, mode, t, self.memory)
-            u = saturate(decision.u_r, self.p)
-            request = decision.step
-        else:
-            u, request = self.u_open, None
-        records: list[EventRecord] = []
-        x, mode = hybrid.sample(t, x, mode, u, request, self.p, self.terrain, self.step_model, records)
-        if decision is not None:
-            self.memory = decision.memory
-        if records:
-            self._log(t, records[0].before, records[0].mode_before, u_before)
-            for r in records:
-                self._log(t, r.after, r.mode_after, u)
-            self._add_records(records)
-        else:
-            self._log(t, x, mode, u)
-        self.x, self.mode, self.u = x, mode, u
-
-    def _handle(self, kind, t, x: WalkerState) -> None:
-        """The plant's witness handlers (drake_slip.exact._Engine._handle)."""
-        mode, u = self.mode, self.u
-        records: list[EventRecord] = []
-        if kind is _ONSET:
-            new_mode = hybrid.start_slip(t, x, u, self.p, self.terrain, records)
-            x_new = x
-        elif kind is _SLIP_END:
-            x_new, new_mode = hybrid.end_slip(t, x, mode, u, self.p, self.terrain, records)
-        elif kind is _TOUCHDOWN:
-            landing = regulating_landing(x.x_c_dot, self.p, self.gait)
-            x_new, new_mode = hybrid.take_step(
-                t, x, mode, landing, EventKind.HEEL_STRIKE, u, self.p, self.terrain, self.step_model, records
-            )
-        else:  # a patch edge: no event, the flow continues with the new mu
-            self._log(t, x, mode, u)
-            self.t, self.x = t, x
-            return
-        self._log(t, x, mode, u)
-        for r in records:
-            self._log(t, r.after, r.mode_after, u)
-        self._add_records(records)
-        self.t, self.x, self.mode = t, x_new, new_mode
 
     # -- integration ---------------------------------------------------------------------------
 
@@ -318,24 +214,6 @@ class _Baseline:
             return mode is Mode.STICK and analysis.friction_cone_margin(x.delta, self.u, self.p, self.mu) <= 0.0
         sign = {Mode.SLIP_FORWARD: 1.0, Mode.SLIP_BACKWARD: -1.0}.get(mode, 0.0)
         return sign != 0.0 and sign * x.x_f_dot <= 0.0
-
-    def _fall(self, t, x) -> None:
-        self._log(t, x, self.mode, self.u)
-        self.t, self.x, self.fell = t, x, True
-        self.message = f"fell: |delta| = {abs(x.delta):.3f} m exceeds the leg reach {self.reach} m"
-
-    def run(self) -> None:
-        h, t_end = self.h, self.t_end
-        k = 0
-        while True:
-            t_k = k * h
-            if not self._advance(min(t_k, t_end)):
-                return
-            if t_k >= t_end:
-                break
-            self._tick(t_k)
-            k += 1
-        self._log(self.t, self.x, self.mode, self.u)
 
 
 def run_scipy(config, *, stats: dict | None = None) -> SimulationResult:
