@@ -101,6 +101,8 @@ def decide(
     # AttributeError, a bad step model only once a step is due, a NaN time never react (t - t: NaN for inf).
     if (
         type(policy) is not RecoveryPolicy
+        or type(p) is not WalkerParams
+        or type(mode) is not Mode
         or type(terrain) is not Terrain
         or type(x) is not WalkerState
         or type(memory) is not Memory
@@ -108,10 +110,14 @@ def decide(
         or type(t) is not float
         or t - t != 0.0
     ):
-        t = _checked_arguments(policy, terrain, step_model, x, t, memory)
+        t, mode = _checked_arguments(policy, p, mode, terrain, step_model, x, t, memory)
     mu = terrain.mu_at(x.x_f)
     delta, delta_dot = x.delta, x.delta_dot
-    m_rs = analysis.divergent_margin(delta, delta_dot, p, mode, mu)
+    # analysis.divergent_margin without re-checking what was just checked; NaN or inf in x is
+    # caught here and named by the checked call.
+    m_rs = analysis._margin(delta, delta_dot, p, mode, mu, 0.0)
+    if m_rs - m_rs != 0.0:
+        analysis.divergent_margin(delta, delta_dot, p, mode, mu)
     region = analysis.region_from_margin(m_rs, p)  # = analysis.classify(delta, delta_dot, ...)
     u_r, active = analysis.bang_bang_control(m_rs, memory.ankle_active, p, policy.hysteresis)
     if not active and region is Region.STABLE and policy.desired_state is not None:
@@ -132,15 +138,17 @@ def decide(
     return Decision(u_r, step, region, Memory(active, since, last_step))
 
 
-def _checked_arguments(policy, terrain, step_model, x, t, memory) -> float:
-    """decide's arguments checked one by one, for a clear ValueError; returns t as a float."""
-    for name, value, kind in (("policy", policy, RecoveryPolicy), ("terrain", terrain, Terrain),
+def _checked_arguments(policy, p, mode, terrain, step_model, x, t, memory) -> tuple[float, Mode]:
+    """decide's arguments checked one by one, for a clear ValueError; returns t as a float and the Mode."""
+    for name, value, kind in (("policy", policy, RecoveryPolicy), ("p", p, WalkerParams), ("terrain", terrain, Terrain),
                               ("x", x, WalkerState), ("memory", memory, Memory)):  # fmt: skip
         if not isinstance(value, kind):
             raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
+    for name, value in zip(WalkerState._fields, x, strict=True):
+        require_finite(f"x.{name}", value)
     if step_model not in STEP_MODELS:
         raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {step_model!r}")
-    return require_finite("t", t)
+    return require_finite("t", t), Mode.parse(mode)
 
 
 def _tracking(desired, delta, delta_dot, p, mode, mu) -> float:
