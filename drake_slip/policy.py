@@ -27,7 +27,8 @@ class RecoveryPolicy:
     step_margin: float = 0.02  # added to the minimal recovery step [m], >= 0
     reaction_delay: float = 0.0  # from detecting fall-prone to the recovery step's touchdown [s], >= 0
     max_step_length: float = math.inf  # longest recovery step |x_st| [m], > 0
-    min_step_interval: float = 0.25  # a new swing takes time: recovery steps at least this far apart [s], >= 0
+    min_step_interval: float = 0.25  # a new swing takes time: recovery steps at least this far apart [s], >= 0;
+    #   inf: at most one recovery step
     steps_enabled: bool = True  # False: never take a recovery step (ankle only)
 
     def __post_init__(self):
@@ -46,7 +47,12 @@ class RecoveryPolicy:
         object.__setattr__(self, "hysteresis", require_nonnegative("hysteresis", self.hysteresis))
         object.__setattr__(self, "step_margin", require_nonnegative("step_margin", self.step_margin))
         object.__setattr__(self, "reaction_delay", require_nonnegative("reaction_delay", self.reaction_delay))
-        object.__setattr__(self, "min_step_interval", require_nonnegative("min_step_interval", self.min_step_interval))
+        if _is_inf(self.min_step_interval):  # at most one recovery step
+            object.__setattr__(self, "min_step_interval", math.inf)
+        else:
+            object.__setattr__(
+                self, "min_step_interval", require_nonnegative("min_step_interval", self.min_step_interval)
+            )
         if _is_inf(self.max_step_length):  # unlimited
             object.__setattr__(self, "max_step_length", math.inf)
         else:

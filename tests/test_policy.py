@@ -106,3 +106,15 @@ def test_policy_refuses_bad_values(field, value):
     """RecoveryPolicy raises ValueError naming the field."""
     with pytest.raises(ValueError, match=field.split("_")[0]):
         RecoveryPolicy(**{field: value})
+
+
+def test_an_infinite_step_interval_allows_a_single_recovery_step():
+    """min_step_interval = inf: one recovery step, however long the state stays fall-prone."""
+    terrain, policy = Terrain(mu=0.1), RecoveryPolicy(min_step_interval=math.inf)
+    x = WalkerState(0.0, 1.1, 0.3, 0.1)  # held fall-prone
+    memory, steps = Memory(), 0
+    for k in range(2000):
+        d = decide(policy, P, terrain, "paper", x, Mode.SLIP_FORWARD, k * 1e-3, memory)
+        steps += d.step.now > 0.5
+        memory = d.memory
+    assert steps == 1
