@@ -136,7 +136,8 @@ def decide(
             since = t
         # A tiny tolerance: ticks are floating-point multiples of the period.
         reacted = t >= since + policy.reaction_delay - 1e-9
-        if reacted and t >= last_step + policy.min_step_interval - 1e-9:
+        spaced = last_step == -math.inf or t >= last_step + policy.min_step_interval - 1e-9  # (-inf + inf is NaN)
+        if reacted and spaced:
             step = StepRequest(1.0, recovery_landing(policy, p, terrain, step_model, x, mode, u_r))
             last_step = t
     else:
