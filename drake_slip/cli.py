@@ -100,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--engine",
         choices=("drake", "exact"),
         default="drake",
-        help="drake: the Drake diagram (and replay.html); exact: the closed-form hybrid engine (no replay)",
+        help="drake: the Drake diagram; exact: the closed-form hybrid engine (its replay is drawn from the logs)",
     )
     sim.add_argument("--duration", type=_finite, default=None, help="simulated time [s] (default: the scenario's)")
     sim.add_argument(
@@ -330,16 +330,17 @@ def _simulate(args) -> int:
     json_files = [result_json]
     if args.json_file and Path(args.json_file).resolve() != result_json.resolve():
         json_files.append(Path(args.json_file))
+    check_writable([replay, *figures, *json_files], force=args.force)
     if args.engine == "exact":
         if args.meshcat:
-            raise UsageError("--meshcat needs --engine drake (the exact engine has no Drake diagram to show)")
+            raise UsageError("--meshcat needs --engine drake (the exact engine runs no Drake diagram to show live)")
         from drake_slip.exact import run_exact
+        from drake_slip.replay import replay_html
 
-        check_writable([*figures, *json_files], force=args.force)
         result = run_exact(config)
-        written = []
+        atomic_write_text(replay, replay_html(result, make_local_meshcat(port=args.port)))
+        written = [replay]
     else:
-        check_writable([replay, *figures, *json_files], force=args.force)
         meshcat = make_local_meshcat(port=args.port, quiet=not args.meshcat)
         if args.meshcat:
             print(f"Meshcat (live): {meshcat.web_url()}", flush=True)

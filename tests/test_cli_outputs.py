@@ -115,7 +115,7 @@ def test_simulate_meshcat_serves_live_on_localhost_until_interrupted(tmp_path):
 
 
 def test_simulate_with_the_exact_engine_matches_drake(tmp_path):
-    """`simulate --engine exact` writes the same outcome and event sequence as the Drake diagram (no replay)."""
+    """`simulate --engine exact` writes the same outcome and event sequence as the Drake diagram, and a replay."""
     assert main(["simulate", "--engine", "exact", "--duration", "2.0", "--out", str(tmp_path / "exact")]) == 0
     assert main(["simulate", "--duration", "2.0", "--out", str(tmp_path / "drake")]) == 0
     exact = json.loads((tmp_path / "exact" / "result.json").read_text())
@@ -124,5 +124,5 @@ def test_simulate_with_the_exact_engine_matches_drake(tmp_path):
     assert [(e["kind"], e["mode"]) for e in exact["events"]] == [(e["kind"], e["mode"]) for e in drake["events"]]
     for a, b in zip(exact["events"], drake["events"], strict=True):
         assert a["t"] == pytest.approx(b["t"], abs=1e-6)
-    assert not (tmp_path / "exact" / "replay.html").exists()
+    assert "<html" in (tmp_path / "exact" / "replay.html").read_text()[:2000].lower()
     assert main(["simulate", "--engine", "exact", "--meshcat", "--out", str(tmp_path / "x")]) == 2

@@ -75,3 +75,20 @@ def test_meshcat_binds_to_localhost_only():
                 listening.append(address)
     assert listening, f"nothing listens on port {port}"
     assert set(listening) == {"0100007F"}, f"port {port} is bound to {listening} (0100007F is 127.0.0.1)"
+
+
+def test_exact_engine_replay_renders_the_same_scene(tmp_path):
+    """drake_slip.replay draws an exact-engine result with the same walker and regions, and it plays."""
+    require_binary("chromium", "chromium")
+    from drake_slip.exact import run_exact
+    from drake_slip.replay import replay_html
+    from drake_slip.scenarios import scenario
+
+    html = tmp_path / "exact.html"
+    html.write_text(replay_html(run_exact(scenario("paper-example", duration=2.5)), make_local_meshcat()))
+    early = _screenshot(html, 800, tmp_path / "early.png")
+    late = _screenshot(html, 2200, tmp_path / "late.png")
+    split = early.shape[1] // 2
+    for region in HUES:
+        assert _count(late[:, split:], region) > MIN_PIXELS, f"no {region} region drawn"
+    assert np.abs(early - late).mean() > 1e-3
