@@ -42,7 +42,7 @@ import numpy as np
 
 from drake_slip import __version__, analysis
 from drake_slip.hybrid import STEP_MODELS
-from drake_slip.labels import Mode
+from drake_slip.labels import Mode, Region
 from drake_slip.outputs import atomic_write_text
 from drake_slip.params import Terrain
 from drake_slip.scenarios import SCENARIOS, ScenarioConfig
@@ -161,6 +161,22 @@ COLUMNS: tuple[tuple[str, type, str], ...] = (
         bool,
         "analysis.one_step_recoverable of the slip-onset state after reaction_delay with u_r = u_max, "
         "max_step and the policy's step margin, ASSUMING THE SLIP PERSISTS (1 when nothing slipped)",
+    ),
+    (
+        "predicted_first_step",
+        bool,
+        "the first recovery step will be long enough: the slip-onset state propagated in closed form (the slip "
+        "persisting; u_r = 0 until the first tick, then u_max) to the tick the step is due, then "
+        "policy.recovery_landing on the terrain where it lands, within max_step (1 when no step is needed)",
+    ),
+    ("first_step_t", float, "time of the first recovery step [s] (empty: none was taken)"),
+    ("first_step_clipped", bool, "the first recovery step was cut to max_step (its closed-form need was longer)"),
+    ("slip_ended_first", bool, "the first slip ended before the first recovery step (the prediction assumed not)"),
+    (
+        "one_step_observed",
+        bool,
+        "the simulated counterpart of predicted_first_step: the first recovery step was not clipped, or no "
+        "step was taken and the walker did not fall",
     ),
     ("termination", str, "why the run stopped, or the error of a failed case"),
 )
@@ -518,7 +534,18 @@ def case_row(spec: SweepSpec, case: Case, result) -> dict:
         distance_walked=s["distance_walked"],
         termination=result.termination,
         predicted_one_step=True,
+        predicted_first_step=True,
     )
+    steps = result.events_of("recovery_step")
+    clipped = False
+    if steps:
+        first = steps[0]
+        length = first["after"]["delta"] - first["delta"]
+        clipped = abs(length) >= case.max_step - 1e-12
+        ends = [e for e in result.events_of("slip_end") if e["t"] <= first["t"]]
+        row.update(first_step_t=first["t"], first_step_clipped=clipped, slip_ended_first=bool(ends))
+    # A walker that fell before any recovery step came did not recover by one step either.
+    row["one_step_observed"] = not clipped and (bool(steps) or result.outcome != "fell")
     onsets = result.events_of("slip_onset")
     if onsets:
         onset = onsets[0]["after"]
@@ -526,6 +553,7 @@ def case_row(spec: SweepSpec, case: Case, result) -> dict:
         config = result.config
         p, mu = config.params, config.terrain.mu_at(onset["x_f"])
         delta, delta_dot = onset["delta"], onset["delta_dot"]
+        row["predicted_first_step"] = _predicted_first_step(case, config, onsets[0], mode)
         row.update(
             slip_t=onsets[0]["t"],
             slip_mode=mode.label,
@@ -547,6 +575,29 @@ def case_row(spec: SweepSpec, case: Case, result) -> dict:
             ),
         )
     return row
+
+
+def _predicted_first_step(case: Case, config, onset: dict, mode: Mode) -> bool:
+    """Closed-form forecast of the first recovery step (see COLUMNS['predicted_first_step'])."""
+    from drake_slip.hybrid import WalkerState
+    from drake_slip.policy import recovery_landing
+
+    p, h, policy = config.params, config.control_period, config.policy
+    a = onset["after"]
+    mu = config.terrain.mu_at(a["x_f"])
+    if analysis.classify(a["delta"], a["delta_dot"], p, mode, mu) is not Region.FALL_PRONE:
+        return True
+    # Detected at the first tick after the onset (the ankle at rest until then, as in walking), then
+    # u_max; stepped at the first tick past the delay.
+    t_detect = (math.floor(onset["t"] / h + 1e-6) + 1) * h
+    t_step = math.ceil((t_detect + case.reaction_delay) / h - 1e-6) * h
+    x = (a["x_c"], a["x_c_dot"], a["x_f"], a["x_f_dot"])
+    x = analysis.state_trajectory(*x, t_detect - onset["t"], p, mode, mu, u_r=0.0)
+    x = analysis.state_trajectory(*(float(v) for v in x), t_step - t_detect, p, mode, mu, u_r=p.u_max)
+    state = WalkerState(*(float(v) for v in x))
+    unlimited = dataclasses.replace(policy, max_step_length=math.inf)
+    landing = recovery_landing(unlimited, p, config.terrain, config.step_model, state, mode, p.u_max)
+    return abs(landing - state.delta) <= case.max_step
 
 
 def _engine(name: str) -> Callable:
@@ -660,6 +711,12 @@ class SweepResult:
             "predicted_rate": mean([r["predicted_one_step"] for r in ok]),
             "agreement": mean([r["predicted_one_step"] == s for r, s in zip(ok, survived, strict=True)]),
             "agreement_slipped": mean([r["predicted_one_step"] == (r["outcome"] != "fell") for r in slipped]),
+            # The closed form predicts the first recovery step, not the rest of the walk:
+            "step_agreement": mean([r["predicted_first_step"] == r["one_step_observed"] for r in ok]),
+            "step_disagreements": sum(r["predicted_first_step"] != r["one_step_observed"] for r in ok),
+            "step_disagreements_slip_ended": sum(
+                r["predicted_first_step"] != r["one_step_observed"] and bool(r.get("slip_ended_first")) for r in ok
+            ),
             "computed_cases": sum(len(_chunk_range(self.spec, k)) for k in self.computed_chunks),
             "wall_time": self.wall_time,
         }
@@ -832,6 +889,9 @@ def format_summary(result: SweepResult) -> str:
         + ")",
         f"predicted one-step recoverable {_pct(s['predicted_rate'])} (assuming the slip persists); "
         f"agreement {_pct(s['agreement'])}, {_pct(s['agreement_slipped'])} over the cases that slipped",
+        f"first recovery step long enough as forecast (closed form, slip persisting): {_pct(s['step_agreement'])}; "
+        f"{s['step_disagreements']} disagree, {s['step_disagreements_slip_ended']} of them because the slip ended "
+        "before the step",
         "wrote " + ", ".join(str(p) for p in result.files),
     ]
     return "\n".join(lines)

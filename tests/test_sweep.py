@@ -486,3 +486,21 @@ def test_bench_sweep_prints_its_table():
         (row,) = [line for line in lines if line.startswith(name)]
         if name in ("parallel efficiency", "projected time"):
             assert row.split()[-1] in ("PASS", "MISS"), row
+
+
+def test_first_step_forecast_agrees_with_the_simulation_unless_the_slip_ended(tmp_path):
+    """Over a random sample, the closed-form forecast of the first recovery step (long enough within
+    max_step) agrees with the simulated step in every case where the slip lasted until the step."""
+    spec = sweep.SweepSpec(
+        samples=300, seed=5, mu=sweep.Span(0.03, 0.3, 2), reaction_delay=sweep.Span(0.0, 0.2, 2),
+        max_step=sweep.Span(0.15, 0.5, 2), step_model=("paper", "at_rest"), duration=1.5,
+    )  # fmt: skip
+    result = sweep.run_sweep(spec, tmp_path, workers=1, figures=False)
+    rows = [r for r in result.rows if r["outcome"] != "error"]
+    assert sum(not r["predicted_first_step"] for r in rows) > 10  # the sample does reach the step limit
+    for r in rows:
+        if r["predicted_first_step"] != r["one_step_observed"]:
+            assert r["slip_ended_first"], r
+    summary = result.summary()
+    assert summary["step_agreement"] >= 0.98
+    assert summary["step_disagreements"] == summary["step_disagreements_slip_ended"]
