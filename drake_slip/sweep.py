@@ -165,9 +165,9 @@ COLUMNS: tuple[tuple[str, type, str], ...] = (
     (
         "predicted_first_step",
         bool,
-        "the first recovery step will be long enough: the slip-onset state propagated in closed form (the slip "
-        "persisting; u_r = 0 until the first tick, then u_max) to the tick the step is due, then "
-        "policy.recovery_landing on the terrain where it lands, within max_step (1 when no step is needed)",
+        "the first recovery step will be long enough: the slip-onset state propagated in closed form (u_r = 0 "
+        "until the first tick, then u_max; the slip may end: the slip-end verdict) to the tick the step is due, "
+        "then policy.recovery_landing on the terrain where it lands, within max_step (1 when no step is needed)",
     ),
     ("first_step_t", float, "time of the first recovery step [s] (empty: none was taken)"),
     ("first_step_clipped", bool, "the first recovery step was cut to max_step (its closed-form need was longer)"),
@@ -591,13 +591,32 @@ def _predicted_first_step(case: Case, config, onset: dict, mode: Mode) -> bool:
     # u_max; stepped at the first tick past the delay.
     t_detect = (math.floor(onset["t"] / h + 1e-6) + 1) * h
     t_step = math.ceil((t_detect + case.reaction_delay) / h - 1e-6) * h
-    x = (a["x_c"], a["x_c_dot"], a["x_f"], a["x_f_dot"])
-    x = analysis.state_trajectory(*x, t_detect - onset["t"], p, mode, mu, u_r=0.0)
-    x = analysis.state_trajectory(*(float(v) for v in x), t_step - t_detect, p, mode, mu, u_r=p.u_max)
-    state = WalkerState(*(float(v) for v in x))
+    state, mode_now = WalkerState(a["x_c"], a["x_c_dot"], a["x_f"], a["x_f_dot"]), mode
+    for duration, u in ((t_detect - onset["t"], 0.0), (t_step - t_detect, p.u_max)):
+        state, mode_now = _propagate(state, mode_now, duration, u, p, config.terrain)
+    mode = mode_now
     unlimited = dataclasses.replace(policy, max_step_length=math.inf)
     landing = recovery_landing(unlimited, p, config.terrain, config.step_model, state, mode, p.u_max)
     return abs(landing - state.delta) <= case.max_step
+
+
+def _propagate(x, mode: Mode, duration: float, u: float, p, terrain):
+    """Closed-form flow for `duration` [s] under constant u, the slip allowed to end once (the
+    slip-end verdict: verdict.slip_end_time, then hybrid.slip_end_reset). Friction as under the foot."""
+    from drake_slip.hybrid import WalkerState, slip_end_reset
+    from drake_slip.verdict import slip_end_time
+
+    mu = terrain.mu_at(x.x_f)
+    if mode is not Mode.STICK:
+        end = slip_end_time(x.delta, x.delta_dot, x.x_f_dot, p, mu, u_r=u, horizon=duration, mode=mode)
+        if end < duration:
+            x = WalkerState(*(float(v) for v in analysis.state_trajectory(*x, end, p, mode, mu, u_r=u)))
+            x, mode = slip_end_reset(x, u, p, mu)
+            duration -= end
+    x = WalkerState(*(float(v) for v in analysis.state_trajectory(*x, duration, p, mode, mu, u_r=u)))
+    if mode is Mode.STICK:
+        x = x._replace(x_f_dot=0.0)  # the closed form gives x_f_dot ~ 1e-16 for a sticking foot
+    return x, mode
 
 
 def _engine(name: str) -> Callable:
@@ -889,7 +908,8 @@ def format_summary(result: SweepResult) -> str:
         + ")",
         f"predicted one-step recoverable {_pct(s['predicted_rate'])} (assuming the slip persists); "
         f"agreement {_pct(s['agreement'])}, {_pct(s['agreement_slipped'])} over the cases that slipped",
-        f"first recovery step long enough as forecast (closed form, slip persisting): {_pct(s['step_agreement'])}; "
+        f"first recovery step long enough as forecast (closed form with the slip-end verdict): "
+        f"{_pct(s['step_agreement'])}; "
         f"{s['step_disagreements']} disagree, {s['step_disagreements_slip_ended']} of them because the slip ended "
         "before the step",
         "wrote " + ", ".join(str(p) for p in result.files),

@@ -37,8 +37,10 @@ def _mode_of(x_f_dot: float) -> Mode:
     raise ValueError("x_f_dot must be nonzero [m/s]: a foot at rest is not slipping")
 
 
-def slip_end_time(delta, delta_dot, x_f_dot, p: WalkerParams, mu, u_r=0.0, horizon=HORIZON) -> float:
+def slip_end_time(delta, delta_dot, x_f_dot, p: WalkerParams, mu, u_r=0.0, horizon=HORIZON, mode=None) -> float:
     """First time [s] the sliding foot's velocity reaches 0 under constant u_r (inf within `horizon`).
+
+    `mode` (a slip mode) may be given for a slide that is just starting, at x_f_dot = 0.
 
     x_f_dot(t) = x_f_dot0 + (omega_n^2/omega_s - omega_s)(A sinh + B (cosh - 1)) - omega_n^2 k t
     (analysis.state_trajectory), a sum of exponentials and a ramp: at most two zeros, found by
@@ -46,7 +48,9 @@ def slip_end_time(delta, delta_dot, x_f_dot, p: WalkerParams, mu, u_r=0.0, horiz
     """
     delta, delta_dot = require_finite("delta", delta), require_finite("delta_dot", delta_dot)
     x_f_dot, mu = require_finite("x_f_dot", x_f_dot), require_nonnegative("mu", mu)
-    mode = _mode_of(x_f_dot)
+    mode = _mode_of(x_f_dot) if mode is None else Mode.parse(mode)
+    if mode is Mode.STICK:
+        raise ValueError("mode must be a slip mode: a sticking foot has no slip to end")
     sign = 1.0 if mode is Mode.SLIP_FORWARD else -1.0
 
     def speed(t: float) -> float:
