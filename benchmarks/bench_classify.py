@@ -21,9 +21,10 @@ import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
-from typing import NamedTuple  # noqa: E402
 
 import numpy as np  # noqa: E402
+import report  # noqa: E402  (benchmarks/report.py, beside this script)
+from report import Row  # noqa: E402
 
 from drake_slip import Mode, Region, WalkerParams, analysis  # noqa: E402
 
@@ -34,14 +35,6 @@ MU = 0.1  # [-]
 HYSTERESIS = 1e-3  # [m] of the bang-bang law
 SCALAR_STATES = 1000  # distinct scalar states cycled through by the latency loops
 BATCH_SECONDS = 0.01  # [s] length of one latency batch, as timeit's autorange sizes them
-
-
-class Row(NamedTuple):
-    name: str
-    value: float
-    unit: str
-    target: str  # "" when the row has no target
-    status: str  # "PASS", "MISS" or "" (no target)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -168,18 +161,12 @@ def latency_rows(batches: int, p: WalkerParams, rng: np.random.Generator) -> lis
 # Report
 
 
+def _value(r: Row) -> str:
+    return f"{r.value:.3g}" if r.unit in ("-",) else f"{r.value:.3e}" if r.unit == "states/s" else f"{r.value:.3f}"
+
+
 def format_table(rows: list[Row]) -> str:
-    header = Row("benchmark (median)", 0.0, "unit", "target", "status")
-    width = max(len(r.name) for r in [header, *rows])
-
-    def value(r: Row) -> str:
-        return f"{r.value:.3g}" if r.unit in ("-",) else f"{r.value:.3e}" if r.unit == "states/s" else f"{r.value:.3f}"
-
-    lines = [f"{header.name:<{width}}  {'value':>10}  {header.unit:<8}  {header.target:<9}  {header.status}"]
-    lines.append("-" * len(lines[0]))
-    for r in rows:
-        lines.append(f"{r.name:<{width}}  {value(r):>10}  {r.unit:<8}  {r.target:<9}  {r.status}".rstrip())
-    return "\n".join(lines)
+    return report.format_table(rows, _value)
 
 
 def _pin_to_one_cpu() -> str:

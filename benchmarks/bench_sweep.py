@@ -31,20 +31,15 @@ from concurrent.futures import ProcessPoolExecutor  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import NamedTuple  # noqa: E402
 
+import report  # noqa: E402  (benchmarks/report.py, beside this script)
+from report import Row  # noqa: E402
+
 from drake_slip.sweep import Span, SweepSpec, run_sweep  # noqa: E402
 
 PROJECT_CASES = 10**4  # the target's sweep size [-]
 TIME_TARGET = 60.0  # [s] for PROJECT_CASES exact cases on 2 cores
 EFFICIENCY_TARGET = 0.8  # [-]
 WORKERS = 2
-
-
-class Row(NamedTuple):
-    name: str
-    value: float
-    unit: str
-    target: str  # "" when the row has no target
-    status: str  # "PASS", "MISS" or ""
 
 
 def study(cases: int, engine: str, chunk_size: int, seed: int) -> SweepSpec:
@@ -144,18 +139,12 @@ def rows_for(spec: SweepSpec, serial: Timing, parallel: Timing) -> list[Row]:
     ]
 
 
+def _value(r: Row) -> str:
+    return f"{r.value:.3f}" if r.unit in ("-", "x", "ms") else f"{r.value:.1f}"
+
+
 def format_table(rows: list[Row]) -> str:
-    header = Row("benchmark (median)", 0.0, "unit", "target", "status")
-    width = max(len(r.name) for r in [header, *rows])
-
-    def value(r: Row) -> str:
-        return f"{r.value:.3f}" if r.unit in ("-", "x", "ms") else f"{r.value:.1f}"
-
-    lines = [f"{header.name:<{width}}  {'value':>10}  {header.unit:<8}  {header.target:<9}  {header.status}"]
-    lines.append("-" * len(lines[0]))
-    for r in rows:
-        lines.append(f"{r.name:<{width}}  {value(r):>10}  {r.unit:<8}  {r.target:<9}  {r.status}".rstrip())
-    return "\n".join(lines)
+    return report.format_table(rows, _value)
 
 
 def _load() -> str:
