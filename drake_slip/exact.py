@@ -238,10 +238,7 @@ class _Engine:
         # The plant's set_state(mode=None) with the held u_r = 0: sliding in the direction of
         # x_f_dot, else stick or slip by the friction cone.
         x = WalkerState(*(float(v) for v in c.start()))
-        if x.x_f_dot != 0.0:
-            mode = Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
-        else:
-            mode = analysis.mode_at_rest(x.delta, 0.0, self.p, self.terrain.mu_at(x.x_f))
+        mode = hybrid.consistent_mode(x, 0.0, self.p, self.terrain)
         self.t, self.x, self.mode, self.u = 0.0, x, mode, 0.0
 
     # -- logging ---------------------------------------------------------------------------------

@@ -154,6 +154,14 @@ def step_reset(
 # Each returns the new state and mode and appends the EventRecords it makes to `records`.
 
 
+def consistent_mode(x: WalkerState, u_r: float, p: WalkerParams, terrain) -> Mode:
+    """The contact mode a state implies: sliding in the direction of x_f_dot, else stick or slip
+    by the friction cone at x_f under the CoP offset u_r [m]."""
+    if x.x_f_dot != 0.0:
+        return Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
+    return analysis.mode_at_rest(x.delta, u_r, p, terrain.mu_at(x.x_f))
+
+
 def _record(t, kind, before, mode_before, after, mode_after, terrain) -> EventRecord:
     return EventRecord(t, kind, before, mode_before, after, mode_after, terrain.mu_at(after.x_f))
 

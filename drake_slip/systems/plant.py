@@ -194,12 +194,7 @@ class TwoMassLipmPlant(LeafSystem):
         values = zip(WalkerState._fields, (x_c, x_c_dot, x_f, x_f_dot), strict=True)
         x = WalkerState(*(require_finite(name, v) for name, v in values))
         u = saturate(require_finite("u_r", u_r), self.params)
-        if mode is None:
-            if x.x_f_dot != 0.0:
-                mode = Mode.SLIP_FORWARD if x.x_f_dot > 0 else Mode.SLIP_BACKWARD
-            else:
-                mode = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
-        mode = Mode.parse(mode)
+        mode = hybrid.consistent_mode(x, u, self.params, self.terrain) if mode is None else Mode.parse(mode)
         if (
             (mode is Mode.STICK and x.x_f_dot != 0.0)
             or (mode is Mode.SLIP_FORWARD and x.x_f_dot < 0.0)
