@@ -234,6 +234,7 @@ class _Engine:
         self._rows: list[tuple] = []
         self.ticks_decided = 0
         self.ticks_coasted = 0
+        self.edges_crossed = 0  # by a sliding foot
 
         # The plant's set_state(mode=None) with the held u_r = 0: sliding in the direction of
         # x_f_dot, else stick or slip by the friction cone.
@@ -315,6 +316,7 @@ class _Engine:
                 t, x, mode, landing, EventKind.HEEL_STRIKE, u, self.p, self.terrain, self.step_model, records
             )
         else:  # a patch edge: no event, the flow continues with the new mu
+            self.edges_crossed += 1
             self._log(t, x, mode, u)
             self.t, self.x = t, x
             return
@@ -450,8 +452,13 @@ class _Engine:
             # so the region stays stable and bang-bang stays off.
             if analysis.divergent_margin(x.delta, x.delta_dot, self.p, mode, mu) <= _SKIP_MARGIN:
                 return False
+        return self._plant_quiet()
+
+    def _plant_quiet(self) -> bool:
+        """True if the plant's tick changes nothing until the next event."""
+        x, mode = self.x, self.mode
         if mode is Mode.STICK:  # the tick's cone check finds nothing before the onset witness does
-            return analysis.friction_cone_margin(x.delta, u, self.p, mu) > 0.0
+            return analysis.friction_cone_margin(x.delta, self.u, self.p, self.terrain.mu_at(x.x_f)) > 0.0
         return x.x_f_dot * (1.0 if mode is Mode.SLIP_FORWARD else -1.0) > 0.0  # nor the backwards check
 
     def _coast(self, k: int) -> int:

@@ -61,8 +61,10 @@ class ScenarioConfig:
         object.__setattr__(self, "accuracy", require_positive("accuracy", self.accuracy))
         object.__setattr__(self, "max_event_rate", require_positive("max_event_rate", self.max_event_rate))
         if self.initial_state is not None:
-            if isinstance(self.initial_state, str) or not hasattr(self.initial_state, "__len__") or (
-                len(self.initial_state) != 4
+            if (
+                isinstance(self.initial_state, str)
+                or not hasattr(self.initial_state, "__len__")
+                or (len(self.initial_state) != 4)
             ):
                 raise ValueError(
                     "initial_state must be None or (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s], "

@@ -41,8 +41,9 @@ from typing import NamedTuple
 import numpy as np
 
 from drake_slip import __version__, analysis
+from drake_slip.forecast import forecast_first_step
 from drake_slip.hybrid import STEP_MODELS
-from drake_slip.labels import Mode, Region
+from drake_slip.labels import Mode
 from drake_slip.outputs import atomic_write_text
 from drake_slip.params import Terrain
 from drake_slip.scenarios import SCENARIOS, ScenarioConfig
@@ -72,8 +73,9 @@ __all__ = [
 BASE_SCENARIO = "paper-example"
 ENGINES = ("exact", "drake")
 FOOTHOLD = 2  # the patch lies under foothold n = 2 (x = L/2 + 2 L), the walker's second heel strike
+BOUNDARY_BAND = 1e-6  # [m] a forecast step this close to max_step is a boundary case (integration error)
 MAX_CASES = 10**7  # a larger study is almost surely a typo in a grid flag
-FORMAT = 1  # of results.csv and spec.json; part of the spec's hash
+FORMAT = 2  # of results.csv and spec.json; part of the spec's hash
 RESULTS = "results.csv"
 SPEC = "spec.json"
 CHUNKS = "chunks"
@@ -124,6 +126,18 @@ _BOUNDS = {
     "max_step": (0.0, False, "longest recovery step [m] (inf: no limit)"),
 }
 
+# Why the paper's one-step closed form (predicted_one_step) can differ from the walk's outcome, in
+# the order they are tested.
+MISS_REASONS = {
+    "hybrid": "the slip ended, the foot left the patch or landed at rest before or at the step (the closed form "
+    "assumes none of these) and predicted_first_step, which follows them, is right",
+    "forecast": "predicted_first_step is wrong too",
+    "more_steps": "the walker took more than one recovery step",
+    "short_step_recovered": "the only recovery step was cut to max_step, yet the walker did not fall",
+    "fell_later": "the first step was long enough, yet the walker fell later",
+    "other": "none of the above",
+}
+
 # Every results.csv column: (name, type, description). Types: int, float, str, bool (0/1).
 COLUMNS: tuple[tuple[str, type, str], ...] = (
     ("case", int, "case index, the row order"),
@@ -165,18 +179,31 @@ COLUMNS: tuple[tuple[str, type, str], ...] = (
     (
         "predicted_first_step",
         bool,
-        "the first recovery step will be long enough: the slip-onset state propagated in closed form (u_r = 0 "
-        "until the first tick, then u_max; the slip may end: the slip-end verdict) to the tick the step is due, "
-        "then policy.recovery_landing on the terrain where it lands, within max_step (1 when no step is needed)",
+        "at most one recovery step recovers, forecast from the slip-onset state alone (forecast.forecast_first_step: "
+        "the closed-form hybrid flow with the slip end, patch edges and the controller's reaction-delay clock): no "
+        "step is needed and the walker walks on, or the first step is at most max_step (1 when nothing slipped)",
     ),
+    ("forecast_step_t", float, "time [s] the forecast puts the first recovery step at (empty: none forecast)"),
+    ("forecast_step_length", float, "length [m] of the forecast first step, with no max_step limit (empty: none)"),
     ("first_step_t", float, "time of the first recovery step [s] (empty: none was taken)"),
+    ("first_step_length", float, "length [m] of the first recovery step, after the max_step limit (empty: none)"),
     ("first_step_clipped", bool, "the first recovery step was cut to max_step (its closed-form need was longer)"),
-    ("slip_ended_first", bool, "the first slip ended before the first recovery step (the prediction assumed not)"),
+    (
+        "slip_ended_first",
+        bool,
+        "the first slip ended before the first recovery step (predicted_one_step assumes it does not)",
+    ),
     (
         "one_step_observed",
         bool,
         "the simulated counterpart of predicted_first_step: the first recovery step was not clipped, or no "
         "step was taken and the walker did not fall",
+    ),
+    (
+        "one_step_miss",
+        str,
+        "why predicted_one_step differs from the outcome (empty: it agrees): "
+        + "; ".join(f"{name}: {meaning}" for name, meaning in MISS_REASONS.items()),
     ),
     ("termination", str, "why the run stopped, or the error of a failed case"),
 )
@@ -543,7 +570,10 @@ def case_row(spec: SweepSpec, case: Case, result) -> dict:
         length = first["after"]["delta"] - first["delta"]
         clipped = abs(length) >= case.max_step - 1e-12
         ends = [e for e in result.events_of("slip_end") if e["t"] <= first["t"]]
-        row.update(first_step_t=first["t"], first_step_clipped=clipped, slip_ended_first=bool(ends))
+        row.update(
+            first_step_t=first["t"], first_step_length=abs(length), first_step_clipped=clipped,
+            slip_ended_first=bool(ends),
+        )  # fmt: skip
     # A walker that fell before any recovery step came did not recover by one step either.
     row["one_step_observed"] = not clipped and (bool(steps) or result.outcome != "fell")
     onsets = result.events_of("slip_onset")
@@ -553,7 +583,14 @@ def case_row(spec: SweepSpec, case: Case, result) -> dict:
         config = result.config
         p, mu = config.params, config.terrain.mu_at(onset["x_f"])
         delta, delta_dot = onset["delta"], onset["delta_dot"]
-        row["predicted_first_step"] = _predicted_first_step(case, config, onsets[0], mode)
+        forecast = forecast_first_step(
+            config, onsets[0]["t"], (onset["x_c"], onset["x_c_dot"], onset["x_f"], onset["x_f_dot"]), mode
+        )
+        row.update(
+            predicted_first_step=forecast.within(case.max_step),
+            forecast_step_t=forecast.t if forecast.needed else None,
+            forecast_step_length=forecast.length if forecast.needed else None,
+        )
         row.update(
             slip_t=onsets[0]["t"],
             slip_mode=mode.label,
@@ -574,49 +611,24 @@ def case_row(spec: SweepSpec, case: Case, result) -> dict:
                 margin=config.policy.step_margin,
             ),
         )
+    row["one_step_miss"] = _miss_reason(row)
     return row
 
 
-def _predicted_first_step(case: Case, config, onset: dict, mode: Mode) -> bool:
-    """Closed-form forecast of the first recovery step (see COLUMNS['predicted_first_step'])."""
-    from drake_slip.hybrid import WalkerState
-    from drake_slip.policy import recovery_landing
-
-    p, h, policy = config.params, config.control_period, config.policy
-    a = onset["after"]
-    mu = config.terrain.mu_at(a["x_f"])
-    if analysis.classify(a["delta"], a["delta_dot"], p, mode, mu) is not Region.FALL_PRONE:
-        return True
-    # Detected at the first tick after the onset (the ankle at rest until then, as in walking), then
-    # u_max; stepped at the first tick past the delay.
-    t_detect = (math.floor(onset["t"] / h + 1e-6) + 1) * h
-    t_step = math.ceil((t_detect + case.reaction_delay) / h - 1e-6) * h
-    state, mode_now = WalkerState(a["x_c"], a["x_c_dot"], a["x_f"], a["x_f_dot"]), mode
-    for duration, u in ((t_detect - onset["t"], 0.0), (t_step - t_detect, p.u_max)):
-        state, mode_now = _propagate(state, mode_now, duration, u, p, config.terrain)
-    mode = mode_now
-    unlimited = dataclasses.replace(policy, max_step_length=math.inf)
-    landing = recovery_landing(unlimited, p, config.terrain, config.step_model, state, mode, p.u_max)
-    return abs(landing - state.delta) <= case.max_step
-
-
-def _propagate(x, mode: Mode, duration: float, u: float, p, terrain):
-    """Closed-form flow for `duration` [s] under constant u, the slip allowed to end once (the
-    slip-end verdict: verdict.slip_end_time, then hybrid.slip_end_reset). Friction as under the foot."""
-    from drake_slip.hybrid import WalkerState, slip_end_reset
-    from drake_slip.verdict import slip_end_time
-
-    mu = terrain.mu_at(x.x_f)
-    if mode is not Mode.STICK:
-        end = slip_end_time(x.delta, x.delta_dot, x.x_f_dot, p, mu, u_r=u, horizon=duration, mode=mode)
-        if end < duration:
-            x = WalkerState(*(float(v) for v in analysis.state_trajectory(*x, end, p, mode, mu, u_r=u)))
-            x, mode = slip_end_reset(x, u, p, mu)
-            duration -= end
-    x = WalkerState(*(float(v) for v in analysis.state_trajectory(*x, duration, p, mode, mu, u_r=u)))
-    if mode is Mode.STICK:
-        x = x._replace(x_f_dot=0.0)  # the closed form gives x_f_dot ~ 1e-16 for a sticking foot
-    return x, mode
+def _miss_reason(row: dict) -> str | None:
+    """The MISS_REASONS key for a row whose predicted_one_step differs from its outcome, else None."""
+    survived = row["outcome"] != "fell"
+    if row["predicted_one_step"] == survived:
+        return None
+    if row["predicted_first_step"] != row["predicted_one_step"]:
+        return "hybrid" if row["predicted_first_step"] == row["one_step_observed"] else "forecast"
+    if row["recovery_steps"] > 1:
+        return "more_steps"
+    if row["recovery_steps"] == 1 and row["first_step_clipped"] and survived:
+        return "short_step_recovered"
+    if row["one_step_observed"] and not survived:
+        return "fell_later"
+    return "other"
 
 
 def _engine(name: str) -> Callable:
@@ -711,12 +723,20 @@ class SweepResult:
     wall_time: float
 
     def summary(self) -> dict:
-        """Cases, falls, errors, recovery rate (outcome != fell), the predicted one-step recoverable
-        fraction and the agreement of prediction and simulation (over all cases and over the cases
-        that slipped); rates over the cases that ran (not errors), NaN when there are none."""
+        """Cases, falls, errors, recovery rate (outcome != fell), and how the predictions fare.
+
+        first_step_*: the forecast of the first recovery step (predicted_first_step) against the
+        simulated one (one_step_observed): agreement, disagreements, those within BOUNDARY_BAND of
+        max_step, and the fraction of cases stepped in both whose step times agree to 1e-6 s.
+        predicted_rate, agreement(_slipped) and misses: the paper's closed form (predicted_one_step)
+        against the walk's outcome, each disagreement counted under its MISS_REASONS key. Rates are
+        over the cases that ran (not errors), NaN when there are none.
+        """
         ok = [r for r in self.rows if r["outcome"] != "error"]
         slipped = [r for r in ok if r["slips"]]
         survived = [r["outcome"] != "fell" for r in ok]
+        missed = [r for r in ok if r["predicted_first_step"] != r["one_step_observed"]]
+        stepped = [r for r in ok if r["forecast_step_t"] is not None and r["first_step_t"] is not None]
 
         def mean(values):
             return float(np.mean(values)) if len(values) else math.nan
@@ -727,15 +747,17 @@ class SweepResult:
             "fell": sum(not s for s in survived),
             "slipped": len(slipped),
             "recovery_rate": mean(survived),
+            "first_step_agreement": mean([r["predicted_first_step"] == r["one_step_observed"] for r in ok]),
+            "first_step_disagreements": len(missed),
+            "first_step_near_boundary": sum(
+                length is not None and abs(length - r["max_step"]) <= BOUNDARY_BAND
+                for length, r in ((r["forecast_step_length"], r) for r in missed)
+            ),
+            "first_step_time_agreement": mean([abs(r["forecast_step_t"] - r["first_step_t"]) <= 1e-6 for r in stepped]),
             "predicted_rate": mean([r["predicted_one_step"] for r in ok]),
             "agreement": mean([r["predicted_one_step"] == s for r, s in zip(ok, survived, strict=True)]),
             "agreement_slipped": mean([r["predicted_one_step"] == (r["outcome"] != "fell") for r in slipped]),
-            # The closed form predicts the first recovery step, not the rest of the walk:
-            "step_agreement": mean([r["predicted_first_step"] == r["one_step_observed"] for r in ok]),
-            "step_disagreements": sum(r["predicted_first_step"] != r["one_step_observed"] for r in ok),
-            "step_disagreements_slip_ended": sum(
-                r["predicted_first_step"] != r["one_step_observed"] and bool(r.get("slip_ended_first")) for r in ok
-            ),
+            "misses": {reason: sum(r["one_step_miss"] == reason for r in ok) for reason in MISS_REASONS},
             "computed_cases": sum(len(_chunk_range(self.spec, k)) for k in self.computed_chunks),
             "wall_time": self.wall_time,
         }
@@ -906,12 +928,13 @@ def format_summary(result: SweepResult) -> str:
         f"recovery rate {_pct(s['recovery_rate'])} (outcome != fell; {s['fell']} fell, {s['slipped']} slipped"
         + (f", {s['errors']} errors" if s["errors"] else "")
         + ")",
-        f"predicted one-step recoverable {_pct(s['predicted_rate'])} (assuming the slip persists); "
-        f"agreement {_pct(s['agreement'])}, {_pct(s['agreement_slipped'])} over the cases that slipped",
-        f"first recovery step long enough as forecast (closed form with the slip-end verdict): "
-        f"{_pct(s['step_agreement'])}; "
-        f"{s['step_disagreements']} disagree, {s['step_disagreements_slip_ended']} of them because the slip ended "
-        "before the step",
+        f"first recovery step, forecast from the slip onset (forecast.forecast_first_step) vs simulated: "
+        f"{_pct(s['first_step_agreement'])} agree ({s['first_step_disagreements']} disagree, "
+        f"{s['first_step_near_boundary']} of them within {BOUNDARY_BAND:g} m of max_step); "
+        f"step times agree in {_pct(s['first_step_time_agreement'])}",
+        f"paper closed form (MODEL.md 3.7, the slip persists) predicts {_pct(s['predicted_rate'])} one-step "
+        f"recoverable; agrees with the outcome in {_pct(s['agreement'])}; misses: "
+        + (", ".join(f"{n} {reason}" for reason, n in s["misses"].items() if n) or "none"),
         "wrote " + ", ".join(str(p) for p in result.files),
     ]
     return "\n".join(lines)

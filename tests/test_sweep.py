@@ -411,7 +411,7 @@ def test_cli_writes_results_spec_and_map_and_prints_a_summary(tmp_path, capsys):
     spec = json.loads((out / sweep.SPEC).read_text())
     assert spec["spec"]["dimensions"]["max_step"] == [0.3, "inf"] and spec["cases"] == 16
     assert (out / sweep_plots.MAP_FIGURE).read_bytes().startswith(PNG_MAGIC)
-    for words in ("16 cases", "recovery rate", "agreement", "cases/s", "results.csv"):
+    for words in ("16 cases", "recovery rate", "forecast from the slip onset", "agree", "cases/s", "results.csv"):
         assert words in stdout
     status, stdout, _ = _cli(capsys, [*argv, "--duration", str(SHORT), "--workers", "1"])
     assert status == 0 and "0 computed, 16 resumed" in stdout
@@ -488,19 +488,34 @@ def test_bench_sweep_prints_its_table():
             assert row.split()[-1] in ("PASS", "MISS"), row
 
 
-def test_first_step_forecast_agrees_with_the_simulation_unless_the_slip_ended(tmp_path):
-    """Over a random sample, the closed-form forecast of the first recovery step (long enough within
-    max_step) agrees with the simulated step in every case where the slip lasted until the step."""
+def test_predictions_agree_with_the_simulation_and_every_miss_is_explained(tmp_path):
+    """Over a random sample with short patches (feet slide off them) and both step models, the
+    forecast of the first recovery step agrees with the simulated step in every case, at the same
+    tick; the paper's closed form misses more, each miss under a MISS_REASONS key other than
+    'other', and the reasons are the row's own facts."""
     spec = sweep.SweepSpec(
-        samples=300, seed=5, mu=sweep.Span(0.03, 0.3, 2), reaction_delay=sweep.Span(0.0, 0.2, 2),
-        max_step=sweep.Span(0.15, 0.5, 2), step_model=("paper", "at_rest"), duration=1.5,
+        samples=400, seed=5, mu=sweep.Span(0.03, 0.3), reaction_delay=sweep.Span(0.0, 0.2),
+        max_step=sweep.Span(0.15, 0.5), step_model=("paper", "at_rest"), patch_length=sweep.Span(0.22, 0.6),
+        duration=1.5,
     )  # fmt: skip
     result = sweep.run_sweep(spec, tmp_path, workers=1, figures=False)
     rows = [r for r in result.rows if r["outcome"] != "error"]
     assert sum(not r["predicted_first_step"] for r in rows) > 10  # the sample does reach the step limit
-    for r in rows:
-        if r["predicted_first_step"] != r["one_step_observed"]:
-            assert r["slip_ended_first"], r
+    assert sum(bool(r["slip_ended_first"]) for r in rows) >= 3  # and slips that end before the step
     summary = result.summary()
-    assert summary["step_agreement"] >= 0.98
-    assert summary["step_disagreements"] == summary["step_disagreements_slip_ended"]
+    assert summary["first_step_agreement"] == 1.0 and summary["first_step_disagreements"] == 0
+    assert summary["first_step_time_agreement"] == 1.0
+    assert summary["agreement"] < 1.0  # the closed form that assumes the slip persists does miss
+    assert summary["misses"]["other"] == 0 and summary["misses"]["forecast"] == 0
+    assert summary["misses"]["hybrid"] > 10  # where the forecast is right and the paper's closed form is not
+    assert sum(summary["misses"].values()) == sum(r["predicted_one_step"] != (r["outcome"] != "fell") for r in rows)
+    for r in rows:
+        reason = r["one_step_miss"]
+        if reason == "hybrid":
+            assert r["predicted_first_step"] != r["predicted_one_step"] == (r["outcome"] == "fell")
+        elif reason == "more_steps":
+            assert r["recovery_steps"] > 1
+        elif reason == "short_step_recovered":
+            assert r["first_step_clipped"] and r["recovery_steps"] == 1 and r["outcome"] != "fell"
+        else:
+            assert reason in (None, "fell_later"), r

@@ -1,0 +1,150 @@
+"""When and where the first recovery step must land, forecast in closed form from a slip onset.
+
+The slip-mode regions and the step growth of MODEL.md 3.7 assume that the slip persists on one
+friction coefficient. A real slide ends (MODEL.md 1, the slip-end verdict) or carries the foot off
+the patch onto other ground, and the controller reacts to each change: its reaction-delay clock
+restarts whenever the state stops being fall-prone. `forecast_first_step` follows all of that. From
+the state at time t it runs the exact engine's closed-form flows and event times (`drake_slip.exact`:
+slip end, slip onset, patch edges, the fall; no gait, no integration), lets `policy.decide` decide
+at the ticks, and stops at the first recovery step, returning its time, the state it is taken from
+and the landing of `policy.recovery_landing` with no length limit. Nothing before t is used except
+what the arguments say: the ankle holds u_r until the next tick and the controller's memory is fresh.
+
+Between events most ticks provably repeat the previous decision: a fall-prone state under u_max
+stays fall-prone (its divergent margin under u_max, m(u_max)(t) = m(u_max)(0) exp(omega t), keeps
+its sign, MODEL.md 2) and a stable state under u_r = 0 stays stable; the contact mode and mu do not
+change before the next event. Those ticks are jumped over, so a forecast costs a few closed-form
+evaluations per event rather than one decision per millisecond (`stride=1` decides at every tick:
+the same forecast).
+
+Units: [m], [s], [m/s].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass
+
+from drake_slip import analysis
+from drake_slip.exact import TIE, _Engine
+from drake_slip.hybrid import EventKind, WalkerState
+from drake_slip.labels import Mode
+from drake_slip.validation import require_finite, require_positive
+
+__all__ = ["HORIZON", "StepForecast", "forecast_first_step"]
+
+HORIZON = 3.0  # [s] looked ahead by default: a recovery step that has not come by then never comes
+
+
+@dataclass(frozen=True)
+class StepForecast:
+    """The first recovery step after time t, as the controller will take it.
+
+    `needed` False: no step within the horizon (the walker recovers with the ankle alone, or
+    falls first: `fell`). Otherwise `t` [s] is the tick the step lands, `state`/`mode` what it is
+    taken from, `landing` the delta+ [m] the policy chooses with no length limit and `length`
+    = |landing - state.delta| [m]. `slip_ended`: a slip ended before the step; `edges_crossed`:
+    how many times the sliding foot crossed a friction-patch edge.
+    """
+
+    needed: bool
+    fell: bool
+    t: float = math.nan
+    state: WalkerState | None = None
+    mode: Mode | None = None
+    landing: float = math.nan
+    length: float = math.nan
+    slip_ended: bool = False
+    edges_crossed: int = 0
+
+    def within(self, max_step: float) -> bool:
+        """True if at most one step of at most max_step [m] recovers: no step is needed and the
+        walker does not fall, or the step's length is at most max_step."""
+        if isinstance(max_step, bool) or not isinstance(max_step, numbers.Real) or not max_step > 0.0:
+            raise ValueError(f"max_step must be > 0 [m] (inf: no limit), got {max_step!r}")
+        if not self.needed:
+            return not self.fell
+        return self.length <= max_step
+
+
+def forecast_first_step(config, t, state, mode, u_r=0.0, *, horizon=HORIZON, stride=None) -> StepForecast:
+    """Forecast the first recovery step from `state` (x_c, x_c_dot, x_f, x_f_dot) in contact mode
+    `mode` at time t [s] under the scenario `config`'s walker, terrain, policy, step model and
+    control period (its gait and duration are not used), with u_r [m] held until the next tick.
+
+    `horizon` [s]: how far to look. `stride=1`: decide at every tick instead of jumping over
+    the ticks that repeat a decision (for testing; the same forecast).
+    """
+    if config.control_period is None:
+        raise ValueError("forecast_first_step needs a sampled controller: config.control_period must not be None")
+    if config.constant_ankle is not None or not config.policy.steps_enabled:
+        raise ValueError("forecast_first_step needs the closed-loop controller with steps enabled")
+    t = require_finite("t", t)
+    horizon = require_positive("horizon", horizon)
+    x = WalkerState(*(require_finite(f"state.{n}", float(v)) for n, v in zip(WalkerState._fields, state, strict=True)))
+    mode = Mode.parse(mode)
+    unlimited = dataclasses.replace(config.policy, max_step_length=math.inf)
+    engine = _Engine(
+        dataclasses.replace(config, initial_state=tuple(x), policy=unlimited, duration=t + horizon),
+        coast=False,
+    )
+    engine.t, engine.x, engine.mode, engine.u = t, x, mode, float(u_r)
+    h, t_end = engine.h, engine.t_end
+    k = math.floor(t / h + TIE / h) + 1  # the first tick after t (an event within TIE before a tick follows it)
+    while k * h < t_end:
+        if not engine._advance(k * h):
+            return _forecast(engine, needed=False, fell=True)
+        if any(r.kind is EventKind.HEEL_STRIKE for r in engine.records):
+            return _forecast(engine, needed=False, fell=False)  # walking on, no recovery step
+        before, mode_before = engine.x, engine.mode
+        decision = engine._tick(k * h)
+        if decision.step.now > 0.5:
+            landing = decision.step.landing_delta
+            return _forecast(
+                engine, needed=True, fell=False, t=k * h, state=before, mode=mode_before, landing=landing,
+                length=abs(landing - before.delta),
+            )  # fmt: skip
+        k += 1
+        if stride is None:
+            k = max(k, _next_decision(engine, decision, k))
+    return _forecast(engine, needed=False, fell=False)
+
+
+def _forecast(engine: _Engine, **fields) -> StepForecast:
+    kinds = [r.kind for r in engine.records if r.kind is not EventKind.RECOVERY_STEP]
+    return StepForecast(
+        slip_ended=EventKind.SLIP_END in kinds,
+        edges_crossed=engine.edges_crossed,
+        **fields,
+    )
+
+
+def _next_decision(engine: _Engine, decision, k: int) -> int:
+    """The index of the next tick whose decision can differ from this one's (>= k)."""
+    x, mode, u, p, m = engine.x, engine.mode, engine.u, engine.p, decision.memory
+    h, stop = engine.h, engine.t_end
+    if engine._quiescent(decision):  # stable, bang-bang off: until the next event
+        pass
+    elif m.ankle_active and u == p.u_max and engine._plant_quiet():
+        # Bang-bang holds u_max until m_rs exceeds the hysteresis; m(u_max) = m_rs + r1 u_max grows
+        # as exp(omega t) (MODEL.md 2), so that never happens if it is <= 0 (fall-prone).
+        m_u = analysis._margin(x.delta, x.delta_dot, p, mode, engine.terrain.mu_at(x.x_f), u)
+        if m_u > 0.0:
+            omega = p.omega_n if mode is Mode.STICK else p.omega_s
+            stop = min(stop, engine.t + math.log((engine.policy.hysteresis + p.r1 * u) / m_u) / omega)
+        elif not math.isnan(m.fall_prone_since):  # the step is due at the first tick past the delay
+            due = m.fall_prone_since + engine.policy.reaction_delay - 1e-9  # policy.decide's test
+            j = max(math.ceil(due / h) - 1, k)
+            while j * h < due:
+                j += 1
+            stop = min(stop, j * h)
+    else:
+        return k
+    span = stop - engine.t
+    event = engine._next_event(engine._flow(), span - TIE, span) if span > 0.0 else None
+    if event is not None:
+        stop = engine.t + event[0]
+    # Tick from a period before the change on (a closed-form time, so a tick early is safe).
+    return max(k, min(math.floor(stop / h) - 1, math.floor(engine.t_end / h)))
