@@ -78,3 +78,17 @@ def test_run_all_lists_every_bench_script():
     expected = sorted(p.name for p in BENCHMARKS.glob("bench_*.py"))
     assert done.stdout.split() == expected
     assert "bench_classify.py" in expected
+
+
+def test_bench_forecast_prints_its_table():
+    """bench_forecast.py on a few cases exits 0 and prints each row once with a positive value,
+    and PASS/MISS on the forecast row."""
+    done = _run(str(BENCHMARKS / "bench_forecast.py"), "--cases", "12", "--repeats", "1")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    for name in ("forecast_first_step (", "the same, deciding at every tick", "speed-up from jumping", "fraction of"):
+        row = [line for line in lines if line.startswith(name)]
+        assert len(row) == 1, f"row {name!r} missing or repeated in:\n{done.stdout}"
+        assert _value(row[0][len(name) :]) > 0.0, row[0]
+    (row,) = [line for line in lines if line.startswith("forecast_first_step (")]
+    assert row.split()[-1] in ("PASS", "MISS"), row
