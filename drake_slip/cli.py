@@ -14,8 +14,9 @@ import sys
 
 from drake_slip import analysis
 from drake_slip.errors import SimulationError
+from drake_slip.hybrid import STEP_MODELS
 from drake_slip.labels import Mode, Region
-from drake_slip.params import WalkerParams
+from drake_slip.params import Terrain, WalkerParams
 
 
 class UsageError(Exception):
@@ -84,6 +85,22 @@ def build_parser() -> argparse.ArgumentParser:
         type=_finite,
         default=None,
         help="x_f_dot [m/s] of a sliding foot: also say whether the slip-mode verdict holds once the slip can end",
+    )
+    c.add_argument(
+        "--forecast",
+        action="store_true",
+        help="also forecast the controller's first recovery step (when, where, how long) with the hybrid closed "
+        "forms: the slide may end or leave the patch (see --patch-end); the controller decides now and every 1 ms",
+    )
+    c.add_argument("--step-model", choices=STEP_MODELS, default="paper", help="for --forecast (default paper)")
+    c.add_argument(
+        "--patch-end",
+        type=_finite,
+        default=None,
+        help="for --forecast: the ground of friction --mu ends this far ahead of the foot [m] (default: it does not)",
+    )
+    c.add_argument(
+        "--ground-mu", type=_finite, default=0.8, help="for --forecast: friction past --patch-end [-] (default 0.8)"
     )
     c.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     _add_params(c)
@@ -259,6 +276,10 @@ def _classify(args) -> int:
             "slip_end_time": verdict.slip_end_time,
             "min_foot_speed": min_foot_speed(args.delta, args.delta_dot, p, args.mu, direction=v),
         }
+    if args.forecast:
+        report["forecast"] = forecast_report(args)
+    elif args.patch_end is not None:
+        raise UsageError("--patch-end needs --forecast")
     if args.json:
         print(json.dumps(_json_number(report), indent=2, allow_nan=False))
         return 0
@@ -283,8 +304,65 @@ def _classify(args) -> int:
             f"the slide stops after {sv['slip_end_time']:.4f} s and the hybrid outcome is {sv['hybrid_region']}: "
             f"{'holds' if sv['holds'] else 'does NOT hold'} (holds from |x_f_dot| >= {sv['min_foot_speed']:.4f} m/s)"
         )
+    if "forecast" in report:
+        lines.append(_forecast_line(report["forecast"], args.max_step))
     print("\n".join(lines))
     return 0
+
+
+def forecast_report(args) -> dict:
+    """`classify --forecast`: forecast.forecast_first_step for the state with the foot at x_f = 0 now,
+    on ground of friction --mu (up to --patch-end ahead, then --ground-mu), as a JSON-ready dict."""
+    from drake_slip.forecast import forecast_first_step
+    from drake_slip.policy import RecoveryPolicy
+    from drake_slip.scenarios import ScenarioConfig
+
+    v = 0.0 if args.foot_velocity is None else args.foot_velocity
+    if args.patch_end is None:
+        terrain = Terrain(mu=args.mu)
+    else:
+        if args.patch_end <= 0:
+            raise UsageError(f"--patch-end must be > 0 [m] (the foot is on the patch), got {args.patch_end}")
+        reach = 10.0 + abs(args.delta)  # [m] the patch starts well behind anything the forecast can reach
+        terrain = Terrain(mu=args.ground_mu, patches=((-reach, args.patch_end, args.mu),))
+    config = ScenarioConfig(
+        name="classify-forecast",
+        description="drake-slip classify --forecast",
+        params=_params(args),
+        terrain=terrain,
+        gait=None,
+        initial_state=(args.delta, args.delta_dot + v, 0.0, v),
+        policy=RecoveryPolicy(reaction_delay=args.delay, step_margin=args.step_margin, max_step_length=args.max_step),
+        step_model=args.step_model,
+    )
+    f = forecast_first_step(config, 0.0, config.initial_state, args.mode, decide_now=True)
+    return {
+        "step_needed": f.needed,
+        "fell_first": f.fell,
+        "t": f.t,
+        "delta": None if f.state is None else f.state.delta,
+        "delta_dot": None if f.state is None else f.state.delta_dot,
+        "mode": None if f.mode is None else f.mode.label,
+        "landing_delta": f.landing,
+        "step_length": f.length,
+        "within_max_step": f.within(args.max_step) if args.max_step > 0 else False,
+        "slip_ended": f.slip_ended,
+        "edges_crossed": f.edges_crossed,
+        "step_model": args.step_model,
+    }
+
+
+def _forecast_line(f: dict, max_step: float) -> str:
+    if not f["step_needed"]:
+        return "forecast        " + ("falls before any recovery step" if f["fell_first"] else "no recovery step needed")
+    hybrid = [w for w, on in (("the slip ends first", f["slip_ended"]), ("the foot leaves the patch",
+                                                                          f["edges_crossed"] > 0)) if on]  # fmt: skip
+    return (
+        f"forecast        first recovery step at t = {f['t']:.3f} s from delta = {f['delta']:+.4f} m, delta_dot = "
+        f"{f['delta_dot']:+.4f} m/s ({f['mode']}), landing delta+ = {f['landing_delta']:+.4f} m: a "
+        f"{f['step_length']:.4f} m step, {'within' if f['within_max_step'] else 'BEYOND'} the max step {max_step} m"
+        + (f"; {', '.join(hybrid)}" if hybrid else "")
+    )
 
 
 def _scenarios(args) -> int:

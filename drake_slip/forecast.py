@@ -5,10 +5,11 @@ friction coefficient. A real slide ends (MODEL.md 1, the slip-end verdict) or ca
 the patch onto other ground, and the controller reacts to each change: its reaction-delay clock
 restarts whenever the state stops being fall-prone. `forecast_first_step` follows all of that. From
 the state at time t it runs the exact engine's closed-form flows and event times (`drake_slip.exact`:
-slip end, slip onset, patch edges, the fall; no gait, no integration), lets `policy.decide` decide
-at the ticks, and stops at the first recovery step, returning its time, the state it is taken from
-and the landing of `policy.recovery_landing` with no length limit. Nothing before t is used except
-what the arguments say: the ankle holds u_r until the next tick and the controller's memory is fresh.
+slip end, slip onset, patch edges, the fall, the gait's heel strike; no integration), lets
+`policy.decide` decide at the ticks, and stops at the first recovery step, returning its time, the
+state it is taken from and the landing of `policy.recovery_landing` with no length limit; a heel
+strike first means no recovery step is needed. Nothing before t is used except what the arguments
+say: the ankle holds u_r until the next tick and the controller's memory is fresh.
 
 Between events most ticks provably repeat the previous decision: a fall-prone state under u_max
 stays fall-prone (its divergent margin under u_max, m(u_max)(t) = m(u_max)(0) exp(omega t), keeps
@@ -69,11 +70,17 @@ class StepForecast:
         return self.length <= max_step
 
 
-def forecast_first_step(config, t, state, mode, u_r=0.0, *, horizon=HORIZON, stride=None) -> StepForecast:
+def forecast_first_step(
+    config, t, state, mode, u_r=0.0, *, decide_now=False, horizon=HORIZON, stride=None
+) -> StepForecast:
     """Forecast the first recovery step from `state` (x_c, x_c_dot, x_f, x_f_dot) in contact mode
-    `mode` at time t [s] under the scenario `config`'s walker, terrain, policy, step model and
-    control period (its gait and duration are not used), with u_r [m] held until the next tick.
+    `mode` at time t [s] under the scenario `config`'s walker, terrain, policy, step model, control
+    period and gait (its duration is not used), with u_r [m] held until the next tick.
 
+    Ticks are at multiples of the control period. The first decision is at the first tick after t
+    (the state is that of an event at t, like a slip onset, handled after a tick at t), or with
+    `decide_now` at the first tick at or after t (a state sampled at a tick). The forecast ends at
+    the first recovery step, at a gait heel strike (no step needed), or at the fall.
     `horizon` [s]: how far to look. `stride=1`: decide at every tick instead of jumping over
     the ticks that repeat a decision (for testing; the same forecast).
     """
@@ -92,10 +99,15 @@ def forecast_first_step(config, t, state, mode, u_r=0.0, *, horizon=HORIZON, str
     )
     engine.t, engine.x, engine.mode, engine.u = t, x, mode, float(u_r)
     h, t_end = engine.h, engine.t_end
-    k = math.floor(t / h + TIE / h) + 1  # the first tick after t (an event within TIE before a tick follows it)
+    if decide_now:
+        k = math.ceil(t / h - TIE / h)  # the first tick at or after t
+    else:
+        k = math.floor(t / h + TIE / h) + 1  # the first tick after t (an event within TIE before a tick follows it)
     while k * h < t_end:
         if not engine._advance(k * h):
-            return _forecast(engine, needed=False, fell=True)
+            # Past the reach forward, moving forward, is progress (MODEL.md 4): the next step catches
+            # the walker (a standing one has no gait to take it). Backward it is a fall.
+            return _forecast(engine, needed=False, fell=engine.x.delta < 0.0 or engine.x.delta_dot < 0.0)
         if any(r.kind is EventKind.HEEL_STRIKE for r in engine.records):
             return _forecast(engine, needed=False, fell=False)  # walking on, no recovery step
         before, mode_before = engine.x, engine.mode

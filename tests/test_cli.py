@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -292,3 +293,73 @@ def test_console_script_error_exit_status():
     assert done.stdout == ""
     assert done.stderr.count("\n") == 1 and done.stderr.startswith("drake-slip: error:")
     assert "--mu" in done.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# classify --forecast
+
+SLIDE = ["--delta", "-0.3", "--delta-dot", "1.2783", "--mode", "slip-forward", "--mu", "0.0643",
+         "--delay", "0.19", "--max-step", "0.463", "--step-model", "at_rest", "--step-margin", "0.02"]  # fmt: skip
+
+
+def _standing(terrain, delay=0.19, max_step=0.463):
+    from drake_slip.params import Terrain  # noqa: F401  (the caller builds it)
+    from drake_slip.policy import RecoveryPolicy
+    from drake_slip.scenarios import ScenarioConfig
+
+    return ScenarioConfig(
+        name="cli-forecast-check", description="classify --forecast, simulated", terrain=terrain, gait=None,
+        initial_state=(-0.3, 1.2783, 0.0, 0.0), step_model="at_rest", duration=1.5,
+        policy=RecoveryPolicy(reaction_delay=delay, step_margin=0.02, max_step_length=max_step),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("patch_end", [None, 0.3])
+def test_classify_forecast_is_the_simulated_first_step(capsys, patch_end):
+    """classify --forecast gives the first recovery step of the exact engine's simulation of the same
+    standing walker (the foot at x = 0 now, ground of friction --mu up to --patch-end, then 0.8): its
+    time and, unless the step is clipped, its length."""
+    from drake_slip.exact import run_exact
+    from drake_slip.params import Terrain
+
+    extra = [] if patch_end is None else ["--patch-end", str(patch_end)]
+    f = _classify_json(capsys, [*SLIDE, "--forecast", *extra])["forecast"]
+    terrain = Terrain(mu=0.0643) if patch_end is None else Terrain(mu=0.8, patches=((-10.3, patch_end, 0.0643),))
+    step = run_exact(_standing(terrain)).events_of("recovery_step")[0]
+    assert f["step_needed"] and not f["fell_first"]
+    assert f["t"] == pytest.approx(step["t"], abs=1e-9)
+    assert f["delta"] == pytest.approx(step["delta"], abs=1e-9)
+    assert f["edges_crossed"] == (0 if patch_end is None else 1)
+    if patch_end is not None:  # off the patch, stuck, then a full delay: later, and too long
+        assert f["slip_ended"] and f["t"] > 0.4 and not f["within_max_step"]
+        assert abs(step["after"]["delta"] - step["delta"]) == pytest.approx(0.463, abs=1e-9)  # clipped
+    else:
+        assert f["t"] == pytest.approx(0.19, abs=1e-9)  # fall-prone now, so the step comes a delay later
+        assert f["step_length"] == pytest.approx(abs(step["after"]["delta"] - step["delta"]), abs=1e-9)
+
+
+def test_classify_forecast_text(capsys):
+    status, out, err = _run(capsys, ["classify", *SLIDE, "--forecast", "--patch-end", "0.3"])
+    assert status == 0, err
+    (line,) = [x for x in out.splitlines() if x.startswith("forecast")]
+    assert re.search(r"first recovery step at t = 0\.4\d\d s from delta = -0\.4\d+ m", line), line
+    assert "BEYOND the max step" in line
+    assert "the slip ends first" in line and "the foot leaves the patch" in line
+    status, out, _ = _run(capsys, ["classify", "--delta", "-0.1", "--delta-dot", "0.5", "--mu", "0.5", "--forecast"])
+    assert status == 0 and out.splitlines()[-1].endswith("no recovery step needed")
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--patch-end", "0.3"], "--patch-end needs --forecast"),
+        (["--forecast", "--patch-end", "0"], "--patch-end must be > 0"),
+        (["--forecast", "--patch-end", "nan"], "--patch-end"),
+        (["--forecast", "--step-model", "rolling"], "--step-model"),
+        (["--forecast", "--patch-end", "0.3", "--ground-mu", "-1"], "mu"),
+    ],
+)
+def test_classify_forecast_refuses_bad_flags_in_one_line(capsys, argv, words):
+    status, out, err = _run(capsys, ["classify", *SLIDE, *argv])
+    assert status == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and words in err, err

@@ -113,26 +113,26 @@ def test_standing_still_past_reach_is_a_fall_without_a_step():
     assert g.fell and not g.needed and not g.within(10.0)
 
 
-def _random_cases(n: int, seed: int):
+def _slip_onsets(n: int, seed: int):
+    """(case, config, simulated result, t, state, mode) at the first slip onset of each of n random
+    sweep cases that slip."""
     spec = SweepSpec(
         samples=n, seed=seed, mu=Span(0.03, 0.3), reaction_delay=Span(0.0, 0.2), max_step=Span(0.15, 0.5),
         step_model=("paper", "at_rest"), patch_length=Span(0.22, 0.6), duration=1.5,
     )  # fmt: skip
-    return spec, spec.cases()
+    for case in spec.cases():
+        config = case_config(spec, case)
+        result = run_exact(config)
+        if result.events_of("slip_onset"):
+            yield case, config, result, *_onset(result)
 
 
 def test_forecast_from_the_onset_is_the_simulated_first_step():
     """On 400 random sweep cases (short patches included, so feet slide off them), the forecast
     from the slip-onset state alone gives the simulated first recovery step's time exactly (same
     tick) and its state and unlimited landing to 1e-9, and no step where none was taken."""
-    spec, cases = _random_cases(400, seed=11)
     checked = edges = ended = 0
-    for case in cases:
-        config = case_config(spec, case)
-        result = run_exact(config)
-        if not result.events_of("slip_onset"):
-            continue
-        t, x, mode = _onset(result)
+    for case, config, result, t, x, mode in _slip_onsets(400, seed=11):
         f = forecast_first_step(config, t, x, mode)
         steps = result.events_of("recovery_step")
         if not steps:
@@ -154,14 +154,9 @@ def test_forecast_from_the_onset_is_the_simulated_first_step():
 
 
 def test_jumping_over_ticks_changes_nothing():
-    spec, cases = _random_cases(150, seed=12)
+    """Deciding at every tick (stride=1) gives the same forecast, from slip onsets with either held u."""
     rng = random.Random(3)
-    for case in cases:
-        config = case_config(spec, case)
-        result = run_exact(config)
-        if not result.events_of("slip_onset"):
-            continue
-        t, x, mode = _onset(result)
+    for case, config, _, t, x, mode in _slip_onsets(150, seed=12):
         u = rng.choice((0.0, config.params.u_max))
         a = forecast_first_step(config, t, x, mode, u)
         b = forecast_first_step(config, t, x, mode, u, stride=1)
