@@ -160,9 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="a recoverability study over many slip conditions (CSV, spec, maps)",
         description="Run the paper-example walk over many slip conditions: one row per case in results.csv, "
-        "the spec in spec.json, the recovery map in recovery_map.png. Rerunning into --out resumes.",
+        "the spec in spec.json, the maps in recovery_map.png and first_step_map.png. Rerunning into --out resumes.",
     )
-    sw.add_argument("--out", required=True, help="output folder: results.csv, spec.json, recovery_map.png, chunks/")
+    sw.add_argument("--out", required=True, help="output folder: results.csv, spec.json, the two maps, chunks/")
     design = sw.add_mutually_exclusive_group()
     design.add_argument("--grid", action="store_true", help="every combination of the values (the default)")
     design.add_argument("--samples", type=int, default=None, help="a seeded random sample of N cases instead")

@@ -1,14 +1,19 @@
-"""Maps of a sweep: the simulated recovery rate over (patch mu x reaction delay), prediction on top.
+"""Maps of a sweep over (patch mu x reaction delay): what the simulation did, the prediction on top.
 
 matplotlib only, in the style of `plots`: the plot function takes `ax=None` and returns its
 artists; the file writer draws on bare `matplotlib.figure.Figure`s and writes each PNG atomically.
 
 A cell holds the cases whose (mu, reaction delay) fall in it, averaged over every other dimension
-of the sweep. Its colour is the simulated recovery rate (the fraction of cases with outcome !=
-fell); the dot at its centre is the analytic prediction in the same colour scale (the fraction of
-cases predicted one-step recoverable, assuming the slip persists); the dashed line is where the
-predicted fraction crosses 50 %. A dot that matches its cell means the closed forms predict the
-simulation there. Grids use their own values as cells; random samples are binned.
+of the sweep. Its colour is a simulated fraction and the dot at its centre the predicted fraction
+of the same thing, in the same colour scale; the dashed line is where the predicted fraction
+crosses 50 %. A dot that matches its cell means the prediction matches the simulation there.
+Grids use their own values as cells; random samples are binned. Two comparisons (COMPARISONS),
+one file each:
+
+- recovery_map.png: the walk's recovery rate (outcome != fell) against the paper's closed form
+  (predicted_one_step: one-step recoverable, assuming the slip persists);
+- first_step_map.png: the fraction whose first recovery step was long enough (one_step_observed)
+  against the forecast from the slip onset (predicted_first_step).
 """
 
 from __future__ import annotations
@@ -26,9 +31,20 @@ from matplotlib.patches import Patch
 from drake_slip.hybrid import STEP_MODELS
 from drake_slip.outputs import atomic_write_bytes
 
-__all__ = ["MAP_FIGURE", "MapData", "RecoveryMapArtists", "map_data", "plot_recovery_map", "write_sweep_figures"]
+__all__ = [
+    "COMPARISONS",
+    "FIRST_STEP_FIGURE",
+    "MAP_FIGURE",
+    "Comparison",
+    "MapData",
+    "RecoveryMapArtists",
+    "map_data",
+    "plot_recovery_map",
+    "write_sweep_figures",
+]
 
 MAP_FIGURE = "recovery_map.png"
+FIRST_STEP_FIGURE = "first_step_map.png"
 CMAP = "RdYlGn"  # red: falls, green: recovers
 MAX_CATEGORIES = 24  # more distinct values than this on an axis are binned
 MIN_PER_CELL = 5  # binning aims at this many cases per cell on average
@@ -47,6 +63,35 @@ _OTHER = (  # (column, label, unit) of the dimensions the map averages over
 )
 
 
+class Comparison(NamedTuple):
+    """What a map compares: a simulated fact of each row and the results.csv column predicting it."""
+
+    figure: str  # file name
+    simulated: str  # "survived" (outcome != fell) or a bool column
+    predicted: str  # a bool column
+    title: str
+    cell_label: str
+    dot_label: str
+
+
+COMPARISONS = {
+    "recovery": Comparison(
+        MAP_FIGURE, "survived", "predicted_one_step", "Recovery rate",
+        "cell colour: simulated recovery rate (outcome != fell)",
+        "dot colour: predicted one-step recoverable fraction (paper closed form, the slip persists)",
+    ),
+    "first_step": Comparison(
+        FIRST_STEP_FIGURE, "one_step_observed", "predicted_first_step", "First recovery step long enough",
+        "cell colour: simulated fraction whose first step was long enough (or not needed)",
+        "dot colour: forecast fraction (forecast_first_step from the slip onset)",
+    ),
+}  # fmt: skip
+
+
+def _simulated(row: dict, column: str) -> bool:
+    return row["outcome"] != "fell" if column == "survived" else bool(row[column])
+
+
 class MapData(NamedTuple):
     """Cell centres and edges of both axes and per-cell statistics (arrays ny x nx, NaN where empty)."""
 
@@ -54,8 +99,8 @@ class MapData(NamedTuple):
     x_edges: np.ndarray
     y_centers: np.ndarray
     y_edges: np.ndarray
-    rate: np.ndarray  # simulated recovery rate (outcome != fell)
-    predicted: np.ndarray  # fraction predicted one-step recoverable (slip persists)
+    rate: np.ndarray  # simulated fraction (the comparison's `simulated`)
+    predicted: np.ndarray  # predicted fraction (its `predicted` column)
     count: np.ndarray  # cases per cell (int)
     binned: tuple[bool, bool]  # (x, y): binned (random sample) rather than one cell per value
 
@@ -87,15 +132,17 @@ def _axis(values: np.ndarray, n_cases: int) -> tuple[np.ndarray, np.ndarray, np.
     return 0.5 * (edges[1:] + edges[:-1]), edges, index, True
 
 
-def map_data(rows: list[dict], x: str = "mu", y: str = "reaction_delay") -> MapData:
-    """Per-cell recovery rate and predicted fraction over (x, y) of the rows that ran (not errors)."""
+def map_data(rows: list[dict], x: str = "mu", y: str = "reaction_delay", comparison: str = "recovery") -> MapData:
+    """Per-cell simulated and predicted fractions (COMPARISONS[comparison]) over (x, y) of the rows
+    that ran (not errors)."""
+    c = COMPARISONS[comparison]
     rows = [r for r in rows if r["outcome"] != "error"]
     if not rows:
         raise ValueError("rows must hold at least one case that ran (every case failed)")
     xv = np.array([r[x] for r in rows], dtype=float)
     yv = np.array([r[y] for r in rows], dtype=float)
-    survived = np.array([r["outcome"] != "fell" for r in rows], dtype=float)
-    predicted = np.array([bool(r["predicted_one_step"]) for r in rows], dtype=float)
+    survived = np.array([_simulated(r, c.simulated) for r in rows], dtype=float)
+    predicted = np.array([bool(r[c.predicted]) for r in rows], dtype=float)
     xc, xe, xi, xb = _axis(xv, len(rows))
     yc, ye, yi, yb = _axis(yv, len(rows))
     shape = (len(yc), len(xc))
@@ -110,15 +157,18 @@ def map_data(rows: list[dict], x: str = "mu", y: str = "reaction_delay") -> MapD
     return MapData(xc, xe, yc, ye, rate, pred, count, (xb, yb))
 
 
-def plot_recovery_map(rows: list[dict], ax=None, *, title=True, colorbar: bool = True) -> RecoveryMapArtists:
-    """Simulated recovery rate over (patch mu x reaction delay), with the prediction on top."""
+def plot_recovery_map(
+    rows: list[dict], ax=None, *, title=True, colorbar: bool = True, comparison: str = "recovery"
+) -> RecoveryMapArtists:
+    """A simulated fraction over (patch mu x reaction delay), with its prediction on top
+    (COMPARISONS[comparison]; the default: recovery rate against the paper's closed form)."""
     import matplotlib as mpl
 
     if ax is None:
         import matplotlib.pyplot as plt
 
         ax = plt.figure(figsize=(7.0, 5.2), layout="constrained").add_subplot()
-    d = map_data(rows)
+    d = map_data(rows, comparison=comparison)
     # The middle of RdYlGn: light enough for black text on every cell.
     cmap = mpl.colors.ListedColormap(mpl.colormaps[CMAP](np.linspace(0.1, 0.9, 256)), name="sweep").with_extremes(
         bad="#dddddd"
@@ -166,7 +216,7 @@ def plot_recovery_map(rows: list[dict], ax=None, *, title=True, colorbar: bool =
         if not binned and len(centers) <= 12:
             axis.set_ticks(centers, [f"{c:g}" for c in centers])
     if title is True:
-        ax.set_title(_default_title(rows))
+        ax.set_title(_default_title(rows, COMPARISONS[comparison]))
     elif title:
         ax.set_title(str(title))
     if colorbar:
@@ -175,9 +225,9 @@ def plot_recovery_map(rows: list[dict], ax=None, *, title=True, colorbar: bool =
     return RecoveryMapArtists(mesh, dots, contour, texts, d)
 
 
-def _default_title(rows: list[dict]) -> str:
+def _default_title(rows: list[dict], c: Comparison) -> str:
     models = sorted({r["step_model"] for r in rows})
-    return f"Recovery over patch friction and reaction delay, step model {', '.join(models)}"
+    return f"{c.title} over patch friction and reaction delay, step model {', '.join(models)}"
 
 
 def _context(rows: list[dict]) -> str:
@@ -204,9 +254,9 @@ def _wrap(parts: list[str], width: int) -> str:
     return "\n".join(lines)
 
 
-def _legend_handles() -> list:
+def _legend_handles(c: Comparison) -> list:
     return [
-        Patch(facecolor="#9ccf7e", edgecolor="white", label="cell colour: simulated recovery rate (outcome != fell)"),
+        Patch(facecolor="#9ccf7e", edgecolor="white", label=c.cell_label),
         Line2D(
             [],
             [],
@@ -215,10 +265,10 @@ def _legend_handles() -> list:
             markerfacecolor="#9ccf7e",
             markeredgecolor="black",
             markersize=8,
-            label="dot colour: predicted one-step recoverable fraction (assuming the slip persists)",
+            label=c.dot_label,
         ),
         Line2D([], [], color="black", linestyle="--", label="dashed: where the predicted fraction is 50 %"),
-        Line2D([], [], linestyle="", label="numbers: simulated rate (top), predicted fraction (bottom, italic)"),
+        Line2D([], [], linestyle="", label="numbers: simulated fraction (top), predicted fraction (bottom, italic)"),
         Patch(facecolor="#dddddd", label="grey: no cases"),
     ]
 
@@ -233,21 +283,28 @@ def _save(fig: Figure, path: Path, dpi: float) -> Path:
 
 
 def write_sweep_figures(rows: list[dict], out_dir, *, spec=None, dpi: float = 150) -> list[Path]:
-    """Write MAP_FIGURE into out_dir (one panel per step model); returns the paths. Nothing is
-    written when no case ran (every case failed)."""
+    """Write one map per COMPARISONS entry into out_dir (one panel per step model); returns the
+    paths. Nothing is written when no case ran (every case failed)."""
     ran = [r for r in rows if r["outcome"] != "error"]
     if not ran:
         return []
+    return [_write_map(rows, ran, name, Path(out_dir), spec, dpi) for name in COMPARISONS]
+
+
+def _write_map(rows: list[dict], ran: list[dict], name: str, out_dir: Path, spec, dpi: float) -> Path:
+    c = COMPARISONS[name]
     models = [m for m in STEP_MODELS if any(r["step_model"] == m for r in ran)]
     fig = Figure(figsize=(6.4 * len(models) + 1.2, 6.6 if len(models) == 1 else 6.0), layout="constrained")
     axes = fig.subplots(1, len(models), squeeze=False)[0]
     for ax, model in zip(axes, models, strict=True):
         subset = [r for r in ran if r["step_model"] == model]
-        artists = plot_recovery_map(subset, ax, title=f"step model {model} ({len(subset)} cases)", colorbar=False)
+        artists = plot_recovery_map(
+            subset, ax, title=f"step model {model} ({len(subset)} cases)", colorbar=False, comparison=name
+        )
     fig.colorbar(
         artists.mesh, ax=list(axes), shrink=0.9, label="fraction of cases: simulated (cells), predicted (dots)"
     )
-    head = "Recovery rate over patch friction x reaction delay"
+    head = f"{c.title} over patch friction x reaction delay"
     context = _context(ran)
     if spec is not None:
         design = "grid" if spec.is_grid else f"random sample, seed {spec.seed}"
@@ -255,5 +312,5 @@ def write_sweep_figures(rows: list[dict], out_dir, *, spec=None, dpi: float = 15
         context = f"{spec.duration:g} s simulated after the heel strike on the patch; " + context
     fig.suptitle(head + "\n" + _wrap(context.split("; "), 100), fontsize=9.5)
     ncol = 1 if len(models) == 1 else 2
-    fig.legend(handles=_legend_handles(), loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
-    return [_save(fig, Path(out_dir) / MAP_FIGURE, dpi)]
+    fig.legend(handles=_legend_handles(c), loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
+    return _save(fig, out_dir / c.figure, dpi)

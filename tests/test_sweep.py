@@ -366,12 +366,26 @@ def test_map_cells_average_outcomes_and_predictions_over_the_other_dimensions():
     assert d.binned == (False, False)
 
 
+def test_first_step_map_compares_the_observed_step_with_the_forecast():
+    def row(mu, observed, predicted):
+        return {"mu": mu, "reaction_delay": 0.1, "outcome": "recovered", "one_step_observed": observed,
+                "predicted_first_step": predicted, "predicted_one_step": False}  # fmt: skip
+
+    rows = [row(0.1, True, True), row(0.1, False, True), row(0.2, False, False)]
+    d = sweep_plots.map_data(rows, comparison="first_step")
+    np.testing.assert_array_equal(d.rate, [[0.5, 0.0]])
+    np.testing.assert_array_equal(d.predicted, [[1.0, 0.0]])
+    np.testing.assert_array_equal(sweep_plots.map_data(rows).rate, [[1.0, 1.0]])  # recovery: none fell
+
+
 def test_map_png_is_written_with_the_prediction_on_top(tmp_path):
-    """run_sweep writes recovery_map.png (a PNG), with one dot per cell and the predicted 50 % line."""
+    """run_sweep writes recovery_map.png and first_step_map.png (PNGs); a map has one dot per cell
+    and the predicted 50 % line."""
     spec = SweepSpec(mu=Span(0.03, 0.15, 5), reaction_delay=(0.0, 0.1, 0.2), max_step=0.35, duration=SHORT)
     result = sweep.run_sweep(spec, tmp_path, workers=1)
-    path = tmp_path / sweep_plots.MAP_FIGURE
-    assert path in result.files and path.read_bytes().startswith(PNG_MAGIC)
+    for name in (sweep_plots.MAP_FIGURE, sweep_plots.FIRST_STEP_FIGURE):
+        path = tmp_path / name
+        assert path in result.files and path.read_bytes().startswith(PNG_MAGIC)
     from matplotlib.figure import Figure
 
     artists = sweep_plots.plot_recovery_map(result.rows, Figure().add_subplot())
