@@ -3,7 +3,7 @@
 For the slip onsets of a seeded random sweep sample (drake_slip.sweep: patch friction, reaction
 delay, step limit and step model varied), times forecast.forecast_first_step as the sweep calls
 it (ticks that repeat a decision jumped over) beside the same forecast deciding at every tick
-(stride=1), and reports both per forecast [us] and as a fraction of the 1 ms control period a
+(every_tick=True), and reports both per forecast [us] and as a fraction of the 1 ms control period a
 controller would have to fit it in. Medians over repeats of the whole set; the exit status is 0
 whether or not the target is met.
 """
@@ -64,13 +64,13 @@ def main(argv=None) -> int:
         return 1
     median_us(jobs[:10], 1)  # warm-up
     fast = median_us(jobs, args.repeats)
-    every_tick = median_us(jobs, args.repeats, stride=1)
+    every_tick = median_us(jobs, args.repeats, every_tick=True)
     rows = [
         Row(
             f"forecast_first_step ({len(jobs)} slip onsets)", fast, "us", f"<= {PERIOD_US:.0f}",
             "PASS" if fast <= PERIOD_US else "MISS",
         ),
-        Row("the same, deciding at every tick (stride=1)", every_tick, "us", "", ""),
+        Row("the same, deciding at every tick (every_tick=True)", every_tick, "us", "", ""),
         Row("speed-up from jumping repeated ticks", every_tick / fast, "x", "", ""),
         Row("fraction of the 1 ms control period", fast / PERIOD_US, "-", "", ""),
     ]  # fmt: skip

@@ -15,8 +15,8 @@ Between events most ticks provably repeat the previous decision: a fall-prone st
 stays fall-prone (its divergent margin under u_max, m(u_max)(t) = m(u_max)(0) exp(omega t), keeps
 its sign, MODEL.md 2) and a stable state under u_r = 0 stays stable; the contact mode and mu do not
 change before the next event. Those ticks are jumped over, so a forecast costs a few closed-form
-evaluations per event rather than one decision per millisecond (`stride=1` decides at every tick:
-the same forecast).
+evaluations per event rather than one decision per millisecond (`every_tick=True` decides at every
+tick: the same forecast).
 
 Units: [m], [s], [m/s].
 """
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 from drake_slip import analysis
 from drake_slip.exact import TIE, _Engine
-from drake_slip.hybrid import EventKind, WalkerState
+from drake_slip.hybrid import EventKind, WalkerState, require_consistent_mode, saturate
 from drake_slip.labels import Mode
 from drake_slip.validation import require_finite, require_positive
 
@@ -71,7 +71,7 @@ class StepForecast:
 
 
 def forecast_first_step(
-    config, t, state, mode, u_r=0.0, *, decide_now=False, horizon=HORIZON, stride=None
+    config, t, state, mode, u_r=0.0, *, decide_now=False, horizon=HORIZON, every_tick=False
 ) -> StepForecast:
     """Forecast the first recovery step from `state` (x_c, x_c_dot, x_f, x_f_dot) in contact mode
     `mode` at time t [s] under the scenario `config`'s walker, terrain, policy, step model, control
@@ -81,7 +81,7 @@ def forecast_first_step(
     (the state is that of an event at t, like a slip onset, handled after a tick at t), or with
     `decide_now` at the first tick at or after t (a state sampled at a tick). The forecast ends at
     the first recovery step, at a gait heel strike (no step needed), or at the fall.
-    `horizon` [s]: how far to look. `stride=1`: decide at every tick instead of jumping over
+    `horizon` [s]: how far to look. `every_tick`: decide at every tick instead of jumping over
     the ticks that repeat a decision (for testing; the same forecast).
     """
     if config.control_period is None:
@@ -90,14 +90,17 @@ def forecast_first_step(
         raise ValueError("forecast_first_step needs the closed-loop controller with steps enabled")
     t = require_finite("t", t)
     horizon = require_positive("horizon", horizon)
-    x = WalkerState(*(require_finite(f"state.{n}", float(v)) for n, v in zip(WalkerState._fields, state, strict=True)))
-    mode = Mode.parse(mode)
+    if isinstance(state, str) or not hasattr(state, "__len__") or len(state) != 4:
+        raise ValueError(f"state must be (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s], got {state!r}")
+    x = WalkerState(*(require_finite(f"state.{n}", v) for n, v in zip(WalkerState._fields, state, strict=True)))
+    u_r = saturate(require_finite("u_r", u_r), config.params)
+    mode = require_consistent_mode(x, Mode.parse(mode), u_r, config.params, config.terrain)
     unlimited = dataclasses.replace(config.policy, max_step_length=math.inf)
     engine = _Engine(
         dataclasses.replace(config, initial_state=tuple(x), policy=unlimited, duration=t + horizon),
         coast=False,
     )
-    engine.t, engine.x, engine.mode, engine.u = t, x, mode, float(u_r)
+    engine.t, engine.x, engine.mode, engine.u = t, x, mode, u_r
     h, t_end = engine.h, engine.t_end
     if decide_now:
         k = math.ceil(t / h - TIE / h)  # the first tick at or after t
@@ -119,7 +122,7 @@ def forecast_first_step(
                 length=abs(landing - before.delta),
             )  # fmt: skip
         k += 1
-        if stride is None:
+        if not every_tick:
             k = max(k, _next_decision(engine, decision, k))
     return _forecast(engine, needed=False, fell=False)
 

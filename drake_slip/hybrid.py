@@ -162,6 +162,24 @@ def consistent_mode(x: WalkerState, u_r: float, p: WalkerParams, terrain) -> Mod
     return analysis.mode_at_rest(x.delta, u_r, p, terrain.mu_at(x.x_f))
 
 
+def require_consistent_mode(x: WalkerState, mode: Mode, u_r: float, p: WalkerParams, terrain) -> Mode:
+    """`mode` if a state may be in it, else ValueError: a sticking foot does not move, a sliding
+    one does not move against its mode, and a slide starting at rest goes the way the friction
+    cone at x_f under u_r [m] pushes it."""
+    if (
+        (mode is Mode.STICK and x.x_f_dot != 0.0)
+        or (mode is Mode.SLIP_FORWARD and x.x_f_dot < 0.0)
+        or (mode is Mode.SLIP_BACKWARD and x.x_f_dot > 0.0)
+    ):
+        raise ValueError(f"mode {mode.label} is inconsistent with x_f_dot = {x.x_f_dot}")
+    at_rest = analysis.mode_at_rest(x.delta, u_r, p, terrain.mu_at(x.x_f))
+    if x.x_f_dot == 0.0 and mode is not Mode.STICK and at_rest is not mode:
+        raise ValueError(
+            f"mode {mode.label} is inconsistent with a foot at rest that the friction cone says is {at_rest.label}"
+        )
+    return mode
+
+
 def _record(t, kind, before, mode_before, after, mode_after, terrain) -> EventRecord:
     return EventRecord(t, kind, before, mode_before, after, mode_after, terrain.mu_at(after.x_f))
 

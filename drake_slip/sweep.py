@@ -736,6 +736,8 @@ class SweepResult:
         slipped = [r for r in ok if r["slips"]]
         survived = [r["outcome"] != "fell" for r in ok]
         missed = [r for r in ok if r["predicted_first_step"] != r["one_step_observed"]]
+        # the forecast steps of the misses, against their max_step:
+        near = [abs(r["forecast_step_length"] - r["max_step"]) for r in missed if r["forecast_step_length"] is not None]
         stepped = [r for r in ok if r["forecast_step_t"] is not None and r["first_step_t"] is not None]
 
         def mean(values):
@@ -749,10 +751,7 @@ class SweepResult:
             "recovery_rate": mean(survived),
             "first_step_agreement": mean([r["predicted_first_step"] == r["one_step_observed"] for r in ok]),
             "first_step_disagreements": len(missed),
-            "first_step_near_boundary": sum(
-                length is not None and abs(length - r["max_step"]) <= BOUNDARY_BAND
-                for length, r in ((r["forecast_step_length"], r) for r in missed)
-            ),
+            "first_step_near_boundary": sum(gap <= BOUNDARY_BAND for gap in near),
             "first_step_time_agreement": mean([abs(r["forecast_step_t"] - r["first_step_t"]) <= 1e-6 for r in stepped]),
             "predicted_rate": mean([r["predicted_one_step"] for r in ok]),
             "agreement": mean([r["predicted_one_step"] == s for r, s in zip(ok, survived, strict=True)]),

@@ -16,6 +16,7 @@ import pytest
 from drake_slip import analysis
 from drake_slip.exact import run_exact
 from drake_slip.forecast import StepForecast, forecast_first_step
+from drake_slip.hybrid import WalkerState, require_consistent_mode
 from drake_slip.labels import Mode, Region
 from drake_slip.params import Terrain
 from drake_slip.policy import RecoveryPolicy
@@ -154,12 +155,17 @@ def test_forecast_from_the_onset_is_the_simulated_first_step():
 
 
 def test_jumping_over_ticks_changes_nothing():
-    """Deciding at every tick (stride=1) gives the same forecast, from slip onsets with either held u."""
+    """Deciding at every tick (every_tick=True) gives the same forecast, from slip onsets with either
+    held u (where the cone allows it)."""
     rng = random.Random(3)
     for case, config, _, t, x, mode in _slip_onsets(150, seed=12):
         u = rng.choice((0.0, config.params.u_max))
+        try:  # a slide starting at rest must be one the cone allows under the held u
+            require_consistent_mode(WalkerState(*x), mode, u, config.params, config.terrain)
+        except ValueError:
+            u = 0.0
         a = forecast_first_step(config, t, x, mode, u)
-        b = forecast_first_step(config, t, x, mode, u, stride=1)
+        b = forecast_first_step(config, t, x, mode, u, every_tick=True)
         assert (a.needed, a.fell, a.mode, a.slip_ended, a.edges_crossed) == (
             b.needed, b.fell, b.mode, b.slip_ended, b.edges_crossed,
         ), case  # fmt: skip
@@ -199,12 +205,29 @@ def test_forecast_agrees_with_the_drake_diagram(case_index):
         ({"horizon": 0.0}, "horizon"),
         ({"horizon": -1.0}, "horizon"),
         ({"mode": "hover"}, "mode"),
+        ({"mode": Mode.STICK, "state": (0.0, 1.0, 0.3, 0.2)}, "mode stick is inconsistent with x_f_dot"),
+        ({"mode": Mode.SLIP_BACKWARD, "state": (0.0, 1.0, 0.3, 0.2)}, "inconsistent with x_f_dot"),
+        ({"mode": Mode.SLIP_BACKWARD}, "the friction cone says is stick"),
+        ({"state": (0.0, 1.0, 0.3)}, "state must be"),
+        ({"state": "0,1,0,0"}, "state must be"),
+        ({"u_r": math.nan}, "u_r"),
+        ({"u_r": "0.01"}, "u_r"),
     ],
 )
 def test_bad_input_is_refused_by_name(kwargs, field):
-    args = {"t": 0.0, "state": (0.0, 1.0, 0.3, 0.0), "mode": Mode.STICK, "horizon": 1.0} | kwargs
+    args = {"t": 0.0, "state": (0.0, 1.0, 0.3, 0.0), "mode": Mode.STICK, "horizon": 1.0, "u_r": 0.0} | kwargs
     with pytest.raises(ValueError, match=field):
-        forecast_first_step(SCENARIOS["paper-example"], args["t"], args["state"], args["mode"], horizon=args["horizon"])
+        forecast_first_step(
+            SCENARIOS["paper-example"], args["t"], args["state"], args["mode"], args["u_r"], horizon=args["horizon"]
+        )
+
+
+def test_the_held_input_is_saturated_like_the_plant_does():
+    config = _slipping(0.05, 0.05)
+    x = (0.0, 1.2, 0.35, 0.6)
+    big = forecast_first_step(config, 0.0, x, Mode.SLIP_FORWARD, u_r=5.0)
+    held = forecast_first_step(config, 0.0, x, Mode.SLIP_FORWARD, u_r=config.params.u_max)
+    assert big == held
 
 
 def test_configurations_without_a_sampled_closed_loop_are_refused():

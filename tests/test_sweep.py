@@ -533,3 +533,26 @@ def test_predictions_agree_with_the_simulation_and_every_miss_is_explained(tmp_p
             assert r["first_step_clipped"] and r["recovery_steps"] == 1 and r["outcome"] != "fell"
         else:
             assert reason in (None, "fell_later"), r
+
+
+def test_summary_counts_first_step_misses_near_the_step_limit():
+    """A forecast miss whose forecast step is within BOUNDARY_BAND of max_step is a boundary case;
+    step times are compared only where both the forecast and the simulation stepped."""
+
+    def row(predicted, observed, length, t_forecast, t_step, miss=None):
+        return {"outcome": "recovered", "slips": 1, "predicted_first_step": predicted, "one_step_observed": observed,
+                "forecast_step_length": length, "max_step": 0.4, "forecast_step_t": t_forecast,
+                "first_step_t": t_step, "predicted_one_step": True, "one_step_miss": miss}  # fmt: skip
+
+    rows = [
+        row(True, False, 0.4 - 1e-8, 1.2, 1.2),  # a miss at the boundary
+        row(False, True, 0.45, 1.3, 1.3),  # a miss well past it
+        row(True, True, 0.3, 1.4, 1.401),  # agrees, but a tick apart
+        row(True, True, None, None, None),  # no step either way
+    ]
+    result = sweep.SweepResult(SweepSpec(), Path("."), rows, (), (), (), 1.0)
+    s = result.summary()
+    assert s["first_step_disagreements"] == 2 and s["first_step_near_boundary"] == 1
+    assert s["first_step_agreement"] == 0.5
+    assert s["first_step_time_agreement"] == pytest.approx(2 / 3)
+    assert s["misses"] == dict.fromkeys(sweep.MISS_REASONS, 0)

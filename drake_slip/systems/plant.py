@@ -194,18 +194,10 @@ class TwoMassLipmPlant(LeafSystem):
         values = zip(WalkerState._fields, (x_c, x_c_dot, x_f, x_f_dot), strict=True)
         x = WalkerState(*(require_finite(name, v) for name, v in values))
         u = saturate(require_finite("u_r", u_r), self.params)
-        mode = hybrid.consistent_mode(x, u, self.params, self.terrain) if mode is None else Mode.parse(mode)
-        if (
-            (mode is Mode.STICK and x.x_f_dot != 0.0)
-            or (mode is Mode.SLIP_FORWARD and x.x_f_dot < 0.0)
-            or (mode is Mode.SLIP_BACKWARD and x.x_f_dot > 0.0)
-        ):
-            raise ValueError(f"mode {mode.label} is inconsistent with x_f_dot = {x.x_f_dot}")
-        at_rest = analysis.mode_at_rest(x.delta, u, self.params, self.terrain.mu_at(x.x_f))
-        if x.x_f_dot == 0.0 and mode is not Mode.STICK and at_rest is not mode:
-            raise ValueError(
-                f"mode {mode.label} is inconsistent with a foot at rest that the friction cone says is {at_rest.label}"
-            )
+        if mode is None:
+            mode = hybrid.consistent_mode(x, u, self.params, self.terrain)
+        else:
+            mode = hybrid.require_consistent_mode(x, Mode.parse(mode), u, self.params, self.terrain)
         context.SetContinuousState(list(x))
         context.SetDiscreteState(self._mode, [float(mode)])
         context.SetDiscreteState(self._held_u, [u])
