@@ -1,5 +1,5 @@
 """The README's pictures, made by the project's own commands: a frame of the paper-example replay
-(headless Chromium) and the Fig. 4 reproduction.
+(headless Chromium), the Fig. 4 reproduction and the forecast_patch_end.py example's figure.
 
 Run: python examples/readme_images.py [--out docs]   (needs chromium: apt-get install chromium)
 """
@@ -7,11 +7,13 @@ Run: python examples/readme_images.py [--out docs]   (needs chromium: apt-get in
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 import tempfile
 from pathlib import Path
 
 from drake_slip.cli import main as drake_slip
+from drake_slip.outputs import atomic_write_bytes
 from drake_slip.screenshot import chromium_screenshot
 
 REPLAY_TIME_MS = 1260  # virtual time into the replay [ms]: the foot sliding after the recovery step
@@ -31,9 +33,21 @@ def main(argv=None) -> int:
         status = drake_slip(["figures", "--out", work])
         if status:
             return status
-        (out / "fig4_nine_sets.png").write_bytes((Path(work) / "fig4_nine_sets.png").read_bytes())
-    print(f"wrote {out / 'replay.png'}, {out / 'fig4_nine_sets.png'}")
+        atomic_write_bytes(out / "fig4_nine_sets.png", (Path(work) / "fig4_nine_sets.png").read_bytes())
+        status = _example("forecast_patch_end").main(["--out", work])
+        if status:
+            return status
+        atomic_write_bytes(out / "forecast_patch_end.png", (Path(work) / "forecast_patch_end.png").read_bytes())
+    print(f"wrote {out / 'replay.png'}, {out / 'fig4_nine_sets.png'}, {out / 'forecast_patch_end.png'}")
     return 0
+
+
+def _example(name: str):
+    """The module of examples/NAME.py, beside this script."""
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 if __name__ == "__main__":

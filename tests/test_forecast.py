@@ -242,3 +242,24 @@ def test_configurations_without_a_sampled_closed_loop_are_refused():
 def test_within_needs_a_positive_limit():
     with pytest.raises(ValueError, match="max_step"):
         StepForecast(needed=False, fell=False).within(0.0)
+
+
+def test_reaching_grippy_ground_fast_stops_the_clock_and_the_walker_falls_first():
+    """With 0.36 m of mu = 0.064 patch ahead, the foot reaches mu = 0.8 ground fast; there the
+    slip-mode verdict is stable, the reaction clock stops, and the walker falls backward before it
+    is fall-prone for a whole delay again. The forecast says so, and the exact engine agrees."""
+    config = ScenarioConfig(
+        name="grippy-ground", description="a fast slide onto grippy ground",
+        terrain=Terrain(mu=0.8, patches=((-10.0, 0.36, 0.064),)), gait=None,
+        initial_state=(-0.3, 1.2783, 0.0, 0.0), policy=RecoveryPolicy(reaction_delay=0.19), step_model="at_rest",
+        duration=2.0,
+    )  # fmt: skip
+    f = forecast_first_step(config, 0.0, config.initial_state, Mode.SLIP_FORWARD)
+    assert f.fell and not f.needed and not f.within(10.0)
+    result = run_exact(config)
+    assert result.outcome == "fell" and not result.events_of("recovery_step")
+    assert result.events[-1]["delta"] < 0.0  # backward
+    persisting = forecast_first_step(
+        dataclasses.replace(config, terrain=Terrain(mu=0.064)), 0.0, config.initial_state, Mode.SLIP_FORWARD
+    )
+    assert persisting.needed and persisting.t < result.summary["duration"]  # on an endless patch it steps in time

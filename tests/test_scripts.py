@@ -1,5 +1,6 @@
 """Every runnable script in diagrams/ and examples/ runs (short) and writes what it promises."""
 
+import csv
 import importlib.util
 import json
 from pathlib import Path
@@ -56,6 +57,23 @@ def test_study_example_writes_its_table_and_map(tmp_path):
     assert (tmp_path / "reaction_delay.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_forecast_example_writes_its_table_and_figure(tmp_path):
+    """examples/forecast_patch_end.py --short: 6 patch lengths; the longest keeps the slide on the
+    patch and steps like an endless patch (a delay after the onset), a shorter one slides off and
+    steps later; a second run refuses to overwrite without --force."""
+    example = _load("examples/forecast_patch_end.py")
+    assert example.main(["--short", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader((tmp_path / "forecast_patch_end.csv").open()))
+    assert len(rows) == 6 and (tmp_path / "forecast_patch_end.png").read_bytes()[:4] == b"\x89PNG"
+    endless = example.forecast_row(float("inf"), 0.064, 0.19)
+    assert rows[-1]["left_patch"] == "False" and float(rows[-1]["step_t"]) == pytest.approx(endless["step_t"])
+    late = [r for r in rows if r["left_patch"] == "True" and r["step_needed"] == "True"]
+    assert late and all(float(r["step_t"]) > endless["step_t"] + 0.1 for r in late)
+    with pytest.raises(SystemExit):
+        example.main(["--short", "--out", str(tmp_path)])
+    assert example.main(["--short", "--out", str(tmp_path), "--force"]) == 0
+
+
 def test_interactive_example_uses_the_slider_values(capsys):
     """One run of the interactive example, and its re-run honours the patch friction it is given:
     mu = 0.23 slips stably (no recovery step), mu = 0.10 needs one."""
@@ -72,13 +90,13 @@ def test_interactive_example_uses_the_slider_values(capsys):
 
 
 def test_readme_images_are_made_by_the_project(tmp_path):
-    """examples/readme_images.py writes the replay frame and the Fig. 4 reproduction."""
+    """examples/readme_images.py writes the replay frame, the Fig. 4 reproduction and the forecast figure."""
     from binaries import require_binary
 
     require_binary("chromium", "chromium")
     script = _load("examples/readme_images.py")
     assert script.main(["--out", str(tmp_path), "--duration", "1.5"]) == 0
-    for name in ("replay.png", "fig4_nine_sets.png"):
+    for name in ("replay.png", "fig4_nine_sets.png", "forecast_patch_end.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 
