@@ -82,7 +82,7 @@ def write_figure(rows: list[dict], persisting: dict, path: Path, mu: float, dela
     bottom.plot(ends[fell], np.zeros(fell.sum()), "x", ms=6, color="black", label="falls before the step is due")
     bottom.plot([], [], " ", label="other gaps: no recovery step is needed")
     bottom.set_xlabel("slippery ground left ahead of the heel [m]")
-    bottom.legend(fontsize=7.5, loc="upper right")
+    top.legend(*bottom.get_legend_handles_labels(), fontsize=7.5, loc="center right")  # the empty corner
     title = f"first recovery step after a heel strike on a mu = {mu} patch (delay {delay} s, feet land at rest)"
     top.set_title(title, fontsize=9)
     buffer = io.BytesIO()
