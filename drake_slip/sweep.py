@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
+import importlib.metadata
 import io
 import itertools
 import json
@@ -63,6 +65,8 @@ __all__ = [
     "SweepSpec",
     "case_config",
     "case_row",
+    "chunk_path",
+    "code_fingerprint",
     "format_summary",
     "load_results",
     "parse_values",
@@ -434,6 +438,7 @@ class SweepSpec:
             "hash": self.hash,
             "cases": self.n_cases,
             "drake_slip": __version__,
+            "code": code_fingerprint(),
             "columns": {name: description for name, _, description in COLUMNS},
         }
         return json.dumps(data, indent=2, allow_nan=False) + "\n"
@@ -763,8 +768,29 @@ class SweepResult:
 
 
 def chunk_path(out, spec: SweepSpec, k: int) -> Path:
-    """The file of chunk k of the spec: OUT/chunks/<hash>-<k>.csv."""
-    return Path(out) / CHUNKS / f"{spec.hash}-{k:06d}.csv"
+    """The file of chunk k of the spec: OUT/chunks/<spec hash>-<code fingerprint>-<k>.csv."""
+    return Path(out) / CHUNKS / f"{spec.hash}-{code_fingerprint()}-{k:06d}.csv"
+
+
+@functools.cache
+def code_fingerprint() -> str:
+    """12 hex digits of the code that computes the rows: every drake_slip source file and the
+    installed Drake version. It names the chunk files, so a sweep resumed after the code changed
+    recomputes its chunks instead of mixing rows of two versions."""
+    try:
+        drake = importlib.metadata.version("drake")
+    except importlib.metadata.PackageNotFoundError:
+        drake = "none"
+    return source_fingerprint(Path(__file__).resolve().parent, drake)
+
+
+def source_fingerprint(package: Path, extra: str = "") -> str:
+    """12 hex digits of the *.py files below `package` (their paths and bytes) and `extra`."""
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    digest.update(extra.encode())
+    return digest.hexdigest()[:12]
 
 
 def _chunk_range(spec: SweepSpec, k: int) -> range:

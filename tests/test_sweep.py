@@ -276,6 +276,41 @@ def test_resume_recomputes_only_the_missing_chunk(tmp_path, monkeypatch):
     assert _bytes(tmp_path) == reference
 
 
+def test_a_sweep_resumed_after_the_code_changed_recomputes_every_chunk(tmp_path, monkeypatch):
+    """Chunk files carry the code fingerprint: rerun with other code (a changed fingerprint), no
+    finished chunk is reused, and spec.json records the fingerprint."""
+    first = sweep.run_sweep(SMALL, tmp_path, workers=1, figures=False)
+    n_chunks = len(first.computed_chunks)
+    assert json.loads((tmp_path / sweep.SPEC).read_text())["code"] == sweep.code_fingerprint()
+    assert sweep.code_fingerprint() in sweep.chunk_path(tmp_path, SMALL, 0).name
+    monkeypatch.setattr(sweep, "code_fingerprint", lambda: "0123456789ab")
+    again = sweep.run_sweep(SMALL, tmp_path, workers=1, figures=False)
+    assert again.computed_chunks == tuple(range(n_chunks)) and again.resumed_chunks == ()
+    assert again.rows == first.rows  # (the code did not really change)
+    assert json.loads((tmp_path / sweep.SPEC).read_text())["code"] == "0123456789ab"
+
+
+def test_code_fingerprint_follows_the_source(tmp_path):
+    """The fingerprint of a copy of the package is the installed one's; editing a byte of any
+    module, adding a module or another Drake version changes it."""
+    import shutil
+
+    package = Path(sweep.__file__).resolve().parent
+    copy = tmp_path / "drake_slip"
+    shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    import importlib.metadata
+
+    drake = importlib.metadata.version("drake")
+    assert sweep.source_fingerprint(copy, drake) == sweep.code_fingerprint()
+    assert sweep.source_fingerprint(copy, "1.0.0") != sweep.code_fingerprint()
+    target = copy / "systems" / "plant.py"
+    target.write_bytes(target.read_bytes().replace(b"1e-3", b"2e-3", 1))
+    edited = sweep.source_fingerprint(copy, drake)
+    assert edited != sweep.code_fingerprint()
+    (copy / "extra.py").write_text("")
+    assert sweep.source_fingerprint(copy, drake) != edited
+
+
 def test_an_interrupted_sweep_keeps_its_finished_chunks_and_resumes(tmp_path, monkeypatch):
     """Ctrl-C after two chunks leaves those two chunk files and no results.csv; the rerun computes
     only the rest and gives the bytes of an uninterrupted run."""
