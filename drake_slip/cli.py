@@ -317,6 +317,8 @@ def forecast_report(args) -> dict:
     from drake_slip.policy import RecoveryPolicy
     from drake_slip.scenarios import ScenarioConfig
 
+    if not args.max_step > 0:
+        raise UsageError(f"--max-step must be > 0 [m] with --forecast, got {args.max_step}")
     v = 0.0 if args.foot_velocity is None else args.foot_velocity
     if args.patch_end is None:
         terrain = Terrain(mu=args.mu)
@@ -345,7 +347,7 @@ def forecast_report(args) -> dict:
         "mode": None if f.mode is None else f.mode.label,
         "landing_delta": f.landing,
         "step_length": f.length,
-        "within_max_step": f.within(args.max_step) if args.max_step > 0 else False,
+        "within_max_step": f.within(args.max_step),
         "slip_ended": f.slip_ended,
         "edges_crossed": f.edges_crossed,
         "step_model": args.step_model,

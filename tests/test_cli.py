@@ -357,6 +357,8 @@ def test_classify_forecast_text(capsys):
         (["--forecast", "--patch-end", "nan"], "--patch-end"),
         (["--forecast", "--step-model", "rolling"], "--step-model"),
         (["--forecast", "--patch-end", "0.3", "--ground-mu", "-1"], "mu"),
+        (["--forecast", "--max-step", "0"], "--max-step must be > 0"),
+        (["--forecast", "--foot-velocity", "-0.2"], "inconsistent with x_f_dot"),
     ],
 )
 def test_classify_forecast_refuses_bad_flags_in_one_line(capsys, argv, words):
