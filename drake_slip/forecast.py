@@ -128,9 +128,8 @@ def forecast_first_step(
 
 
 def _forecast(engine: _Engine, **fields) -> StepForecast:
-    kinds = [r.kind for r in engine.records if r.kind is not EventKind.RECOVERY_STEP]
     return StepForecast(
-        slip_ended=EventKind.SLIP_END in kinds,
+        slip_ended=any(r.kind is EventKind.SLIP_END for r in engine.records),
         edges_crossed=engine.edges_crossed,
         **fields,
     )

@@ -595,8 +595,6 @@ def case_row(spec: SweepSpec, case: Case, result) -> dict:
             predicted_first_step=forecast.within(case.max_step),
             forecast_step_t=forecast.t if forecast.needed else None,
             forecast_step_length=forecast.length if forecast.needed else None,
-        )
-        row.update(
             slip_t=onsets[0]["t"],
             slip_mode=mode.label,
             slip_mu=mu,

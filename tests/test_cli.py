@@ -303,7 +303,6 @@ SLIDE = ["--delta", "-0.3", "--delta-dot", "1.2783", "--mode", "slip-forward", "
 
 
 def _standing(terrain, delay=0.19, max_step=0.463):
-    from drake_slip.params import Terrain  # noqa: F401  (the caller builds it)
     from drake_slip.policy import RecoveryPolicy
     from drake_slip.scenarios import ScenarioConfig
 

@@ -340,6 +340,18 @@ def _expected_derivatives(x, u_applied, mode, mu):
     return [x[1], model_com_acc(delta, u_applied), x[3], model_foot_acc(delta, u_applied, mode, mu)]
 
 
+def _assert_model_flow(dut, context, derivatives, x, u, mode, mu):
+    """The plant's derivatives in `context` are MODEL.md 1's flow with u_r = clip(u)."""
+    dut.CalcTimeDerivatives(context, derivatives)
+    np.testing.assert_allclose(
+        derivatives.CopyToVector(),
+        _expected_derivatives(x, clip(u), mode, mu),
+        rtol=DERIV_RTOL,
+        atol=DERIV_ATOL,
+        err_msg=f"MODEL.md 1 flow, mode {mode.label}, mu {mu}, u_r {u}, x {x}",
+    )
+
+
 @pytest.mark.parametrize("mode", MODES, ids=lambda m: m.label)
 def test_derivatives_match_model_with_the_held_cop_offset(mode):
     """control_period set: the flow uses the HELD u_r (clipped to u_max), not the live input, and equals MODEL.md 1."""
@@ -352,14 +364,7 @@ def test_derivatives_match_model_with_the_held_cop_offset(mode):
         for u in U_GRID:
             dut.GetInputPort("ankle_cop_offset").FixValue(context, [-0.7 * u + 0.01])  # ignored: not sampled yet
             dut.set_state(context, x_c=x[0], x_c_dot=x[1], x_f=x[2], x_f_dot=x[3], mode=mode, u_r=u)
-            dut.CalcTimeDerivatives(context, derivatives)
-            np.testing.assert_allclose(
-                derivatives.CopyToVector(),
-                _expected_derivatives(x, clip(u), mode, mu),
-                rtol=DERIV_RTOL,
-                atol=DERIV_ATOL,
-                err_msg=f"MODEL.md 1 flow, mode {mode.label}, mu {mu}, u_r {u}, x {x}",
-            )
+            _assert_model_flow(dut, context, derivatives, x, u, mode, mu)
 
 
 @pytest.mark.parametrize("mode", MODES, ids=lambda m: m.label)
@@ -374,14 +379,7 @@ def test_derivatives_match_model_with_the_live_input(mode):
         dut.set_state(context, x_c=x[0], x_c_dot=x[1], x_f=x[2], x_f_dot=x[3], mode=mode, u_r=0.0)
         for u in U_GRID:
             dut.GetInputPort("ankle_cop_offset").FixValue(context, [u])
-            dut.CalcTimeDerivatives(context, derivatives)
-            np.testing.assert_allclose(
-                derivatives.CopyToVector(),
-                _expected_derivatives(x, clip(u), mode, mu),
-                rtol=DERIV_RTOL,
-                atol=DERIV_ATOL,
-                err_msg=f"MODEL.md 1 flow, mode {mode.label}, mu {mu}, u_r {u}, x {x}",
-            )
+            _assert_model_flow(dut, context, derivatives, x, u, mode, mu)
             assert dut.GetOutputPort("applied_cop_offset").Eval(context)[0] == clip(u)
 
 
