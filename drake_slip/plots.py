@@ -97,8 +97,9 @@ _EVENT_STYLE = {  # colour, marker, line style
     "slip_onset": ("#ef6c00", "*", "--"),
     "slip_end": ("#00838f", "D", "--"),
     "recovery_step": ("#6a1b9a", "s", "--"),
-    "fall": ("#000000", "X", "-"),
+    "fall": ("#000000", "X", "-."),
 }
+_EDGE_STYLE = ("#0277bd", "-.")  # a sliding foot crossing a friction-patch edge: colour, line style
 _STEP_KINDS = ("heel_strike", "recovery_step")
 
 
@@ -183,13 +184,35 @@ class EventMark(NamedTuple):
     jump: Annotation | None = None  # phase plane: arrow from the state before to the state after
 
 
+class EdgeMark(NamedTuple):
+    """A sliding stance foot crossing a friction-patch edge, as `plot_run` marks it."""
+
+    t: float  # [s]
+    x: float  # the edge [m]
+    lines: tuple  # vertical Line2D at t, one per time-history axis
+    label: Text | None = None
+
+
+class PulseMark(NamedTuple):
+    """An ankle input too brief to see at the figure's scale (a 1 ms u_max), marked by `plot_run`."""
+
+    t_start: float  # [s]
+    t_end: float  # [s]
+    u_r: float  # [m]
+    marker: Line2D  # a triangle pointing at it
+    label: Text  # its duration
+
+
 class RunArtists(NamedTuple):
     """What `plot_run` drew (Fig. 6-like time histories)."""
 
     axes: tuple
     lines: dict  # 'delta', 'delta_dot', 'x_f_dot', 'u_r' -> Line2D
-    strips: dict  # 'region' / 'contact_mode' -> {Region or Mode: PolyCollection of time intervals}
+    strips: dict  # 'region' / 'contact_mode' / 'ground' -> {Region, Mode or mu: PolyCollection of time intervals}
     events: list  # EventMark per event, in the order of result.events
+    edges: list = []  # EdgeMark per patch-edge crossing, in time order
+    pulses: list = []  # PulseMark per ankle input shorter than PULSE_FRACTION of the time span
+    fall: tuple = ()  # the fall: an X at its state on the delta and delta_dot axes, and the shaded time after it
 
 
 class PhaseArtists(NamedTuple):
@@ -986,13 +1009,55 @@ def _intervals(times: np.ndarray, values: np.ndarray) -> dict:
     return out
 
 
+PULSE_FRACTION = 0.01  # an ankle input shorter than this fraction of the time span gets a marker
+
+
+def edge_crossings(result) -> list[tuple[float, float]]:
+    """(t [s], x [m]) of every friction-patch edge x that the stance foot slides across, from the
+    state log: x_f passes the edge between two samples and moved no faster than it was sliding
+    (a step moves the foot in no time: it jumps, it does not slide across). The time is interpolated
+    linearly (the Drake plant has a witness at the crossing, so a sample lies on it)."""
+    t, x = result.logs["state"]
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+    x_f, speed = x[2], np.abs(x[3])
+    out = set()
+    for edge in sorted({v for a, b, _ in result.config.terrain.patches for v in (a, b)}):
+        off = x_f - edge
+        nonzero = np.flatnonzero(off != 0.0)  # a sample on the edge: look at its neighbours
+        for i, j in zip(nonzero[:-1], nonzero[1:], strict=True):
+            moved, dt = abs(x_f[j] - x_f[i]), t[j] - t[i]
+            slid = moved <= 1.5 * max(speed[i : j + 1].max(), 1e-12) * dt + 1e-12
+            if off[i] * off[j] < 0.0 and slid:
+                on = np.flatnonzero(off[i:j] == 0.0)
+                out.add((float(t[i + on[0]]) if on.size else float(t[i] - off[i] * dt / (off[j] - off[i])), edge))
+    return sorted(out)
+
+
+def _pulses(t_u: np.ndarray, u: np.ndarray, span: float) -> list[tuple[float, float, float]]:
+    """(t_start, t_end, u_r) of the held ankle input's nonzero runs shorter than PULSE_FRACTION of span."""
+    out = []
+    for value, runs in _intervals(t_u, (u != 0.0).astype(int)).items():
+        if value:
+            for start, width in runs:
+                end = start + width
+                k = int(np.searchsorted(t_u, end))  # steps-post: the run lasts until the next sample
+                end = float(t_u[k + 1]) if width == 0.0 and k + 1 < t_u.size else end
+                if end - start < PULSE_FRACTION * span:
+                    out.append((float(start), float(end), float(u[int(np.searchsorted(t_u, start))])))
+    return out
+
+
 def plot_run(result, axes=None, *, title=True) -> RunArtists:
     """Time histories of one run with its events marked (the paper's Fig. 6 story, as plots).
 
     Five axes, top to bottom: delta [m], delta_dot [m/s], foot velocity x_f_dot [m/s], applied
-    CoP offset u_r [m], and strips of the contact mode and the region (in the logged mode). Each
-    event of `result.events` is a vertical line on every axis in its kind's colour, named above
-    the top axis (events closer than 1.5 % of the span share a label). `axes`: five Axes, or None.
+    CoP offset u_r [m], and strips of the contact mode, the region (in the logged mode) and the
+    friction under the foot (patches darker). Each event of `result.events` is a vertical line on
+    every axis in its kind's colour, named above the top axis (events closer than 1.5 % of the span
+    share a label); so is each crossing of a patch edge by the sliding foot (`edge_crossings`). An
+    ankle input shorter than PULSE_FRACTION of the span (a 1 ms u_max at a slip onset) is pointed
+    at and its duration written beside it. A fall ends the curves with an X, and the time after it
+    is shaded. `axes`: five Axes, or None.
     """
     if axes is None:
         import matplotlib.pyplot as plt
@@ -1022,65 +1087,100 @@ def plot_run(result, axes=None, *, title=True) -> RunArtists:
         ax.axhline(0.0, color="0.6", linewidth=0.7, zorder=0)
 
     strip = axes[4]
-    strips = {"region": {}, "contact_mode": {}}
+    strips = {"region": {}, "contact_mode": {}, "ground": {}}
     t_m, modes = result.logs["contact_mode"]
     t_r, regions = result.logs["region"]
-    for row, (key, times, values, enum, colors) in enumerate(
+    t_s, states = result.logs["state"]
+    mus = np.asarray(result.config.terrain.mu_at(np.asarray(states, dtype=float)[2]), dtype=float).reshape(1, -1)
+    frictions = sorted(set(mus[0].tolist()))
+    for row, (key, times, values, member_of, colors) in enumerate(
         (
             ("contact_mode", t_m, modes, Mode, {m: _MODE_COLORS[m] for m in Mode}),
             ("region", t_r, regions, Region, REGION_COLORS),
+            ("ground", t_s, np.searchsorted(frictions, mus), frictions.__getitem__,
+             {mu: _friction_color(mu) for mu in frictions}),
         )
-    ):
+    ):  # fmt: skip
         for value, spans in _intervals(np.asarray(times, dtype=float), np.asarray(values)[0].astype(int)).items():
-            member = enum(value)
+            member = member_of(value)
             # Edges in the face colour keep intervals shorter than a pixel (a 1 ms fall-prone
             # moment at slip onset) visible as hairlines; above the event lines.
             coll = strip.broken_barh(
                 spans, (row + 0.15, 0.7), facecolors=colors[member], edgecolors=colors[member], linewidths=0.8, zorder=2
             )
             strips[key][member] = coll
-    strip.set_ylim(0.0, 2.0)
-    strip.set_yticks([0.5, 1.5], ["contact\nmode", "region"])
+    strip.set_ylim(0.0, 3.0)
+    strip.set_yticks([0.5, 1.5, 2.5], ["contact\nmode", "region", "under\nfoot"])
     strip.tick_params(axis="y", length=0)
     strip.set_xlabel("time $t$ [s]")
     strip_handles = [Patch(color=_MODE_COLORS[m], label=m.label) for m in Mode if m in strips["contact_mode"]]
     strip_handles += [Patch(color=REGION_COLORS[r], label=_REGION_NAMES[r]) for r in Region if r in strips["region"]]
+    strip_handles += [Patch(color=_friction_color(mu), label=f"$\\mu = {mu:g}$") for mu in frictions]
     t0 = float(t[0]) if t.size else 0.0
     t_end = float(t[-1]) if t.size else 1.0
     span = max(t_end - t0, 1e-9)
     late = any(e["t"] >= t_end - 1e-3 * span for e in result.events)  # e.g. a fall ends the run
     strip.set_xlim(t0, t_end + (0.015 * span if late else 0.0))
 
+    crossings = edge_crossings(result)
+    # Events and patch-edge crossings in time order, labelled together above the top axis.
+    named = [*(dict(e, index=i) for i, e in enumerate(result.events)),
+             *({"t": t_x, "kind": "patch_edge", "x": x} for t_x, x in crossings)]  # fmt: skip
+    named.sort(key=lambda e: e["t"])
     events = result.events
     marks = []
     labels: dict[int, Text] = {}
     top = axes[0]
     trans = blended_transform_factory(top.transData, top.transAxes)
-    for group in _event_groups(events, span):
+    for group in _event_groups(named, span):
         kinds = []
         for i in group:
-            kind = events[i]["kind"]
+            kind = named[i]["kind"]
             if kind not in kinds:
                 kinds.append(kind)
-        first = events[group[0]]
+        first = named[group[0]]
         text = "\n".join(k.replace("_", " ") for k in kinds)
-        color = _event_style(kinds[-1])[0] if len(kinds) == 1 else "0.15"
+        color = "0.15" if len(kinds) > 1 else _EDGE_STYLE[0] if kinds == ["patch_edge"] else _event_style(kinds[0])[0]
         label = top.text(
             first["t"], 1.03, text, transform=trans, rotation=90, ha="center", va="bottom", fontsize=7.5, color=color
         )
         for i in group:
             labels[i] = label
+    labels = {named[i].get("index", ("edge", named[i]["t"])): text for i, text in labels.items()}
     for i, e in enumerate(events):
         color, _, style = _event_style(e["kind"])
         vlines = tuple(
             ax.axvline(e["t"], color=color, linestyle=style, linewidth=1.0, zorder=1.5, gid=e["kind"]) for ax in axes
         )
         marks.append(EventMark(i, e["kind"], e["t"], vlines, labels.get(i)))
+    edges = []
+    for t_x, x in crossings:
+        vlines = tuple(ax.axvline(t_x, color=_EDGE_STYLE[0], linestyle=_EDGE_STYLE[1], linewidth=0.9, zorder=1.4,
+                                  gid="patch_edge") for ax in axes)  # fmt: skip
+        edges.append(EdgeMark(t_x, x, vlines, labels.get(("edge", t_x))))
+    pulses = []
+    t_u, u_row = np.asarray(t_u, dtype=float), np.asarray(u, dtype=float)[0]
+    for start, end, value in _pulses(t_u, u_row, span):
+        (marker,) = axes[3].plot([0.5 * (start + end)], [value + 0.12 * u_max * np.sign(value)], "v" if value > 0
+                                 else "^", color="#e65100", markersize=7, zorder=4, gid="pulse")  # fmt: skip
+        text = axes[3].annotate(f"{1e3 * (end - start):.2g} ms", (0.5 * (start + end), value), xytext=(8, -4),
+                                textcoords="offset points", fontsize=7.5, color="#e65100", va="top")  # fmt: skip
+        pulses.append(PulseMark(start, end, value, marker, text))
+    fall = ()
+    falls = [e for e in events if e["kind"] == "fall"]
+    if falls:  # the curves end here: an X on them, and the time after it shaded (not a jump of delta)
+        e = falls[-1]
+        fall = tuple(ax.plot([e["t"]], [e[key]], "X", color="black", markersize=8, markeredgecolor="white",
+                             zorder=6, gid="fall")[0] for ax, key in ((axes[0], "delta"), (axes[1], "delta_dot")))
+        fall += tuple(ax.axvspan(e["t"], t_end + 0.015 * span, color="0.85", alpha=0.6, lw=0, zorder=0.5, gid="fell")
+                      for ax in axes)  # fmt: skip
     kinds_present = list(dict.fromkeys(e["kind"] for e in events))
     event_handles = [
         Line2D([], [], color=_event_style(k)[0], linestyle=_event_style(k)[2], label=k.replace("_", " "))
         for k in kinds_present
     ]
+    if crossings:
+        event_handles.append(Line2D([], [], color=_EDGE_STYLE[0], linestyle=_EDGE_STYLE[1], label="patch edge"))
     handles = event_handles + strip_handles
     strip.legend(
         handles=handles,
@@ -1098,7 +1198,16 @@ def plot_run(result, axes=None, *, title=True) -> RunArtists:
         )
         text = title if isinstance(title, str) else f"{result.scenario}: {result.outcome} ({counts})"
         fig.suptitle(text)
-    return RunArtists(axes, lines, strips, marks)
+    return RunArtists(axes, lines, strips, marks, edges, pulses, fall)
+
+
+def _friction_color(mu: float) -> str:
+    """Ground colour by friction, as the Meshcat replay's: darker blue where more slippery."""
+    from matplotlib.colors import to_hex
+
+    shade = min(max(mu / 0.8, 0.0), 1.0)  # 0 (ice) .. 1 (mu >= 0.8, dry ground)
+    slippery, dry = np.array([0.33, 0.62, 0.80]), np.array([0.93, 0.93, 0.93])  # not the slip-mode blues
+    return to_hex(slippery + shade * (dry - slippery))
 
 
 def _count(n: int, noun: str) -> str:
@@ -1333,7 +1442,7 @@ def write_run_figures(result, out_dir, *, dpi: float = 150) -> list[Path]:
 def run_figures(result, *, dpi: float = 150) -> dict[str, bytes]:
     """One run's figures (RUN_FIGURES: time histories, phase plane): {file name: PNG bytes}."""
     fig = Figure(figsize=(9.0, 9.5), layout="constrained")
-    axes = fig.subplots(5, 1, sharex=True, height_ratios=[1, 1, 1, 0.8, 0.6])
+    axes = fig.subplots(5, 1, sharex=True, height_ratios=[1, 1, 1, 0.8, 0.8])
     plot_run(result, axes)
     pngs = [_png(fig, dpi)]
     fig = Figure(figsize=(8.0, 5.6), layout="constrained")

@@ -423,3 +423,85 @@ def test_bad_arguments_are_value_errors():
     with pytest.raises(ValueError, match="WalkerParams"):
         plots.write_paper_figures("/nonexistent-never-written", p={"m1": 65.0})
     assert not math.isnan(P.r1)
+
+
+# --- Run annotations: patch edges, brief ankle inputs, the fall ------------------------------------
+
+
+def _slide_off():
+    """A foot sliding forward off a mu = 0.05 patch onto grippy ground (open loop, exact engine)."""
+    from drake_slip.exact import run_exact
+    from drake_slip.params import Terrain
+    from drake_slip.scenarios import ScenarioConfig
+
+    config = ScenarioConfig(name="slide-off", description="a foot sliding off a patch", gait=None, constant_ankle=0.0,
+                            terrain=Terrain(mu=0.8, patches=((-1.0, 0.05, 0.05),)),
+                            initial_state=(-0.3, 1.5, 0.0, 1.0), duration=0.5)  # fmt: skip
+    return run_exact(config)
+
+
+def test_edge_crossing_is_the_closed_form_time_the_foot_reaches_the_edge():
+    """The sliding foot reaches the patch edge x = 0.05 at the time analysis.state_trajectory gives
+    (the slip persists until then), and plot_run draws it on every axis, named and in the legend."""
+    from scipy.optimize import brentq
+
+    result = _slide_off()
+    (crossing,) = plots.edge_crossings(result)
+    x0 = result.config.initial_state
+
+    def foot(t):
+        return analysis.state_trajectory(*x0, t, P, Mode.SLIP_FORWARD, 0.05)[2] - 0.05
+
+    t_edge = brentq(foot, 0.0, result.events[0]["t"], xtol=1e-14)
+    assert crossing[1] == 0.05 and crossing[0] == pytest.approx(t_edge, abs=1e-9)
+    assert all(e["t"] > t_edge for e in result.events)  # nothing else happened before
+    art = plots.plot_run(result, Figure(figsize=(9, 9)).subplots(5, 1, sharex=True))
+    (mark,) = art.edges
+    assert mark.t == crossing[0] and len(mark.lines) == 5 and "patch edge" in mark.label.get_text()
+    assert all(list(line.get_xdata()) == [mark.t, mark.t] for line in mark.lines)
+    legend = art.axes[4].get_legend()
+    assert "patch edge" in [t.get_text() for t in legend.get_texts()]
+    assert set(art.strips["ground"]) == {0.05, 0.8}  # the strip of the friction under the foot
+
+
+def test_steps_across_a_patch_edge_are_not_crossings(run):
+    """paper-example's heel strikes put the foot on and off the patch; the foot never slides across an edge."""
+    assert plots.edge_crossings(run) == []
+    art = plots.plot_run(run, Figure().subplots(5, 1))
+    assert art.edges == [] and set(art.strips["ground"]) == {0.1, 0.8}
+
+
+def test_a_one_millisecond_ankle_pulse_is_pointed_at(run):
+    """paper-example's u_max at the slip onset lasts one control period or so: plot_run points at it and writes its
+    duration; the pulse is the logged nonzero run of the held input."""
+    art = plots.plot_run(run, Figure(figsize=(9, 9)).subplots(5, 1, sharex=True))
+    t_u, u = run.logs["applied_cop_offset"]
+    on = np.flatnonzero(np.asarray(u)[0] != 0.0)
+    assert on.size and np.all(np.diff(on) == 1)  # one run of samples
+    (pulse,) = art.pulses
+    assert pulse.t_start == t_u[on[0]] and pulse.t_end == t_u[on[-1] + 1] and pulse.u_r == P.u_max
+    assert pulse.t_end - pulse.t_start < 2e-3  # [s]: about one control period
+    assert pulse.t_start <= pulse.marker.get_xdata()[0] <= pulse.t_end and pulse.marker.get_ydata()[0] > P.u_max
+    assert pulse.label.get_text() == f"{1e3 * (pulse.t_end - pulse.t_start):.2g} ms"
+
+
+def test_a_fall_ends_the_curves_with_a_mark_not_a_jump():
+    """A fall is an X on the delta and delta_dot curves at its state, the time after it shaded, its line not solid
+    (a solid black line on the delta axis looked like a zero-length step); the curves end there; long inputs get no
+    pulse mark."""
+    from drake_slip.exact import run_exact
+    from drake_slip.scenarios import SCENARIOS
+
+    result = run_exact(SCENARIOS["no-recovery-step"])
+    fall = result.events[-1]
+    assert fall["kind"] == "fall"
+    art = plots.plot_run(result, Figure(figsize=(9, 9)).subplots(5, 1, sharex=True))
+    x_delta, x_rate, *shades = art.fall
+    assert (x_delta.get_xdata()[0], x_delta.get_ydata()[0]) == (fall["t"], fall["delta"])
+    assert (x_rate.get_xdata()[0], x_rate.get_ydata()[0]) == (fall["t"], fall["delta_dot"])
+    assert x_delta.get_marker() == "X" and len(shades) == 5
+    assert all(shade.get_x() == fall["t"] for shade in shades)  # axvspan: a Rectangle from the fall on
+    line = art.events[-1].lines[0]
+    assert line.get_linestyle() != "-"
+    assert np.max(art.lines["delta"].get_xdata()) <= fall["t"]
+    assert art.pulses == []  # u_max for 0.2 s and more: visible as it is
