@@ -14,6 +14,7 @@ import dataclasses
 import sys
 import time
 
+from drake_slip.labels import spelling
 from drake_slip.scenarios import SCENARIOS, run_scenario, scenario
 from drake_slip.scripts import run_summary
 from drake_slip.systems.visualizer import make_local_meshcat
@@ -35,7 +36,9 @@ def rerun(name: str, mu_patch: float, u_max: float, meshcat, duration: float | N
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenario", default="paper-example", choices=list(SCENARIOS), help="scenario to explore")
+    parser.add_argument(
+        "--scenario", default="paper-example", type=spelling, choices=list(SCENARIOS), help="scenario to explore"
+    )
     parser.add_argument("--port", type=int, default=None, help="Meshcat port (default: the first free from 7000)")
     parser.add_argument("--duration", type=float, default=None, help="simulated time per run [s]")
     parser.add_argument("--realtime-rate", type=float, default=1.0, help="playback speed of each run [-]")

@@ -107,7 +107,8 @@ def test_interactive_example_uses_the_slider_values(capsys):
     """One run of the interactive example, and its re-run honours the patch friction it is given:
     mu = 0.23 slips stably (no recovery step), mu = 0.10 needs one."""
     interactive = _load("examples/interactive_meshcat.py")
-    assert interactive.main(["--runs", "1", "--duration", "0.3", "--realtime-rate", "100"]) == 0
+    argv = ["--scenario", "paper_example", "--runs", "1", "--duration", "0.3", "--realtime-rate", "100"]
+    assert interactive.main(argv) == 0  # today's spelling paper_example reads as paper-example
     out = capsys.readouterr().out
     assert "patch mu = 0.10, u_max = 0.050 m: paper-example: walked without slipping for 0.300 s" in out
     assert "{" not in out  # a sentence, not the summary dict
