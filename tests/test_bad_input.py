@@ -393,7 +393,7 @@ X_STABLE = WalkerState(0.0, 0.8, 0.1, 0.0)  # delta = -0.1, delta_dot = 0.8: sta
         ({"x": WalkerState(math.nan, 0.8, 0.1, 0.0)}, "delta", FINITE),
         ({"x": WalkerState(0.0, 0.8, math.nan, 0.0)}, "x", "NaN"),
         ({"memory": None}, "memory", "Memory"),
-        ({"step_model": "hop"}, "step_model", "paper, at_rest"),  # refused although no step is due
+        ({"step_model": "hop"}, "step_model", "paper, at-rest"),  # refused although no step is due
         ({"mode": "sideways"}, "mode", MODES_ALLOWED),
         ({"t": math.nan}, "t", FINITE),
         ({"t": math.inf}, "t", FINITE),
@@ -410,7 +410,7 @@ def test_decide_refuses_bad_arguments_at_every_tick(change, field, allowed):
 def test_recovery_landing_refuses_unknown_step_model():
     """policy.recovery_landing names the step models."""
     call = lambda: recovery_landing(RecoveryPolicy(), P, Terrain(), "hop", X_STABLE, Mode.STICK, 0.0)  # noqa: E731
-    _refused(call, "step_model", "paper, at_rest")
+    _refused(call, "step_model", "paper, at-rest")
 
 
 @pytest.mark.parametrize(
@@ -463,7 +463,7 @@ def test_hybrid_reset_maps_refuse_bad_values():
         ({"terrain": 0.8}, "terrain", "Terrain"),
         ({"gait": "walk"}, "gait", "GaitSpec or None"),
         ({"policy": None}, "policy", "RecoveryPolicy"),
-        ({"step_model": "hop"}, "step_model", "paper, at_rest"),
+        ({"step_model": "hop"}, "step_model", "paper, at-rest"),
         ({"control_period": 0.0}, "control_period", "> 0"),
         ({"control_period": "1e-3"}, "control_period", REAL),
         ({"duration": 0.0}, "duration", "> 0"),
@@ -534,7 +534,7 @@ def test_result_events_of_refuses_unknown_kinds():
     [
         (lambda: TwoMassLipmPlant(control_period="1e-3"), "control_period", REAL),
         (lambda: TwoMassLipmPlant(control_period=True), "control_period", REAL),
-        (lambda: TwoMassLipmPlant(step_model=None), "step_model", "paper, at_rest"),
+        (lambda: TwoMassLipmPlant(step_model=None), "step_model", "paper, at-rest"),
         (lambda: TwoMassLipmPlant(terrain=Terrain(mu=0.8).to_dict()), "terrain", "Terrain"),
         (lambda: RecoveryController(params="p", terrain=Terrain()), "params", "WalkerParams"),
         (lambda: RecoveryController(params=P, terrain=None), "terrain", "Terrain"),
@@ -547,7 +547,7 @@ def test_result_events_of_refuses_unknown_kinds():
         (lambda: build_diagram(policy="bang-bang"), "policy", "RecoveryPolicy"),
         (lambda: build_diagram(gait="walk"), "gait", "GaitSpec"),
         (lambda: build_diagram(params={"m1": 65.0}), "params", "WalkerParams"),
-        (lambda: build_diagram(step_model="teleport"), "step_model", "paper, at_rest"),
+        (lambda: build_diagram(step_model="teleport"), "step_model", "paper, at-rest"),
         (lambda: build_diagram(control_period=-1e-3), "control_period", "> 0"),
         (lambda: build_diagram(constant_ankle="0.01"), "constant_ankle", REAL),
         (lambda: build_diagram(constant_ankle=0.01, gait=GaitSpec()), "constant_ankle", "excludes"),
