@@ -210,8 +210,8 @@ class RunArtists(NamedTuple):
     lines: dict  # 'delta', 'delta_dot', 'x_f_dot', 'u_r' -> Line2D
     strips: dict  # 'region' / 'contact_mode' / 'ground' -> {Region, Mode or mu: PolyCollection of time intervals}
     events: list  # EventMark per event, in the order of result.events
-    edges: list = []  # EdgeMark per patch-edge crossing, in time order
-    pulses: list = []  # PulseMark per ankle input shorter than PULSE_FRACTION of the time span
+    edges: list | tuple = ()  # EdgeMark per patch-edge crossing, in time order
+    pulses: list | tuple = ()  # PulseMark per ankle input shorter than PULSE_FRACTION of the time span
     fall: tuple = ()  # the fall: an X at its state on the delta and delta_dot axes, and the shaded time after it
 
 
@@ -1034,17 +1034,11 @@ def edge_crossings(result) -> list[tuple[float, float]]:
 
 
 def _pulses(t_u: np.ndarray, u: np.ndarray, span: float) -> list[tuple[float, float, float]]:
-    """(t_start, t_end, u_r) of the held ankle input's nonzero runs shorter than PULSE_FRACTION of span."""
-    out = []
-    for value, runs in _intervals(t_u, (u != 0.0).astype(int)).items():
-        if value:
-            for start, width in runs:
-                end = start + width
-                k = int(np.searchsorted(t_u, end))  # steps-post: the run lasts until the next sample
-                end = float(t_u[k + 1]) if width == 0.0 and k + 1 < t_u.size else end
-                if end - start < PULSE_FRACTION * span:
-                    out.append((float(start), float(end), float(u[int(np.searchsorted(t_u, start))])))
-    return out
+    """(t_start, t_end, u_r) of each run of the held (steps-post) ankle input away from 0 that lasts
+    less than PULSE_FRACTION of span [s]."""
+    runs = _intervals(t_u, (u != 0.0).astype(int)).get(1, [])
+    return [(float(start), float(start + width), float(u[np.searchsorted(t_u, start)]))
+            for start, width in runs if 0.0 < width < PULSE_FRACTION * span]  # fmt: skip
 
 
 def plot_run(result, axes=None, *, title=True) -> RunArtists:
@@ -1146,7 +1140,7 @@ def plot_run(result, axes=None, *, title=True) -> RunArtists:
         )
         for i in group:
             labels[i] = label
-    labels = {named[i].get("index", ("edge", named[i]["t"])): text for i, text in labels.items()}
+    labels = {named[i].get("index", ("edge", named[i]["t"])): label for i, label in labels.items()}
     for i, e in enumerate(events):
         color, _, style = _event_style(e["kind"])
         vlines = tuple(
