@@ -24,8 +24,8 @@ FELL, PROGRESS = "fell", "forward progress"  # the first word of the termination
 
 
 def parse_step_model(value) -> str:
-    """A step model's one spelling, "paper" or "at-rest", from any spelling of it ("at_rest",
-    "AT-REST"); ValueError otherwise. The CLI, ScenarioConfig and SweepSpec all read step models
+    """A step model's one spelling, "paper" or "at-rest", from either spelling of it ("at_rest"
+    reads as "at-rest"); ValueError otherwise. The CLI, ScenarioConfig and SweepSpec all read step models
     through it, so they cannot disagree."""
     if isinstance(value, str) and spelling(value) in STEP_MODEL_NAMES:
         return spelling(value)

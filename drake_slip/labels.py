@@ -8,9 +8,9 @@ import numbers
 
 def spelling(name: str) -> str:
     """The one spelling of a named value (a mode, scenario, step model, diagram configuration):
-    lower case, words joined by hyphens. Today's other spellings read the same: "at_rest" and
-    " At-Rest " are "at-rest"."""
-    return name.strip().lower().replace("_", "-")
+    lower case, words joined by hyphens. The older spelling with underscores reads the same:
+    "at_rest" is "at-rest" (names stay case-sensitive: "At-Rest" is not a name)."""
+    return name.replace("_", "-")
 
 
 class Mode(enum.IntEnum):
@@ -31,7 +31,7 @@ class Mode(enum.IntEnum):
         if isinstance(value, cls):
             return value
         if isinstance(value, str):
-            key = spelling(value)
+            key = spelling(value.strip().lower())  # modes were always read case-insensitively
             for m in cls:
                 if m.label == key:
                     return m

@@ -214,11 +214,11 @@ def _simulated(tmp_path, capsys, name, *argv) -> dict:
 
 
 def test_readme_simulate_command_runs_with_its_overrides(tmp_path, capsys):
-    """The README's `drake-slip simulate --scenario ankle-only --step-model at_rest --reaction-delay 0.05` runs
-    (Drake engine) and its result.json is the ankle-only recovery under the at_rest step model."""
-    result = _simulated(tmp_path, capsys, "run1", "--scenario", "ankle-only", "--step-model", "at_rest",
+    """The README's `drake-slip simulate --scenario ankle-only --step-model at-rest --reaction-delay 0.05` runs
+    (Drake engine) and its result.json is the ankle-only recovery under the at-rest step model."""
+    result = _simulated(tmp_path, capsys, "run1", "--scenario", "ankle-only", "--step-model", "at-rest",
                         "--reaction-delay", "0.05")  # fmt: skip
-    assert result["scenario"] == "ankle-only" and result["step_model"] == "at_rest"
+    assert result["scenario"] == "ankle-only" and result["step_model"] == "at-rest"
     assert result["outcome"] == "recovered" and result["summary"]["recovery_steps"] == 0
 
 
@@ -251,7 +251,7 @@ def test_each_simulate_override_changes_result_json_as_it_should(tmp_path, capsy
 
     at_rest = _simulated(tmp_path, capsys, "at_rest", *run, "--step-model", "at_rest")
     _, first = step(at_rest)
-    assert at_rest["step_model"] == "at_rest" and first["after"]["x_f_dot"] == 0.0
+    assert at_rest["step_model"] == "at-rest" and first["after"]["x_f_dot"] == 0.0
 
     none = _simulated(tmp_path, capsys, "none", *run, "--no-recovery-steps")
     assert none["summary"]["recovery_steps"] == 0 and none["outcome"] == "fell"

@@ -29,13 +29,13 @@ def test_every_name_is_spelled_in_lower_case_with_hyphens():
     assert set(STEP_MODEL_NAMES) < set(STEP_MODELS)  # the plant's own check also takes "at_rest"
 
 
-@pytest.mark.parametrize("text", ["at-rest", "at_rest", " AT_REST "])
+@pytest.mark.parametrize("text", ["at-rest", "at_rest"])
 def test_parse_step_model_reads_every_spelling_as_at_rest(text):
     """parse_step_model gives the one spelling for today's and the new spelling."""
     assert parse_step_model(text) == "at-rest"
 
 
-@pytest.mark.parametrize("bad", ["sideways", "", None, 1, "at rest"])
+@pytest.mark.parametrize("bad", ["sideways", "", None, 1, "at rest", "AT_REST", "Paper"])
 def test_parse_step_model_refuses_other_values_naming_the_field(bad):
     """Anything else is a ValueError naming step_model and the allowed names."""
     with pytest.raises(ValueError, match=r"step_model must be one of paper, at-rest"):

@@ -65,12 +65,12 @@ def test_grid_expands_to_the_cartesian_product_in_dimension_order():
     assert [c.index for c in cases] == list(range(12))
     assert [(c.mu, c.reaction_delay, c.step_model) for c in cases[:4]] == [
         (0.1, 0.0, "paper"),
-        (0.1, 0.0, "at_rest"),
+        (0.1, 0.0, "at-rest"),
         (0.1, 0.05, "paper"),
-        (0.1, 0.05, "at_rest"),
+        (0.1, 0.05, "at-rest"),
     ]
     assert {(c.mu, c.reaction_delay, c.step_model) for c in cases} == {
-        (m, d, s) for m in (0.1, 0.2) for d in (0.0, 0.05, 0.1) for s in ("paper", "at_rest")
+        (m, d, s) for m in (0.1, 0.2) for d in (0.0, 0.05, 0.1) for s in ("paper", "at-rest")
     }
     base = SCENARIOS["paper-example"]
     for c in cases:
@@ -91,7 +91,7 @@ def test_random_sample_is_seeded_uniform_within_ranges_and_independent_per_dimen
     mu = np.array([c.mu for c in cases])
     assert mu.min() >= 0.05 and mu.max() < 0.25
     assert abs(mu.mean() - 0.15) < 0.01  # 5 standard errors of a uniform mean (0.0029)
-    assert {c.step_model for c in cases} == {"paper", "at_rest"}
+    assert {c.step_model for c in cases} == {"paper", "at-rest"}  # at_rest is read as at-rest
     assert {c.reaction_delay for c in cases} == {0.0}
     assert spec.cases() == cases
     assert SweepSpec(samples=400, seed=4, mu=Span(0.05, 0.25)).cases() != cases
