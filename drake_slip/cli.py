@@ -7,15 +7,16 @@ stderr and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import math
 import re
 import sys
 
-from drake_slip import analysis
+from drake_slip import __version__, analysis
 from drake_slip.errors import SimulationError
-from drake_slip.hybrid import STEP_MODELS
+from drake_slip.hybrid import STEP_MODEL_NAMES, parse_step_model
 from drake_slip.labels import Mode, Region
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import STRATEGIES
@@ -30,8 +31,21 @@ class UsageError(Exception):
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the help says it already or there is none."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        silent = action.default is None or action.default is False or action.default is argparse.SUPPRESS
+        silent = silent or action.required or not action.option_strings
+        if silent or "default" in text:
+            return text
+        return f"{text} (default %(default)s)"
+
+
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
@@ -63,6 +77,17 @@ def _file(text: str) -> str:
     return text
 
 
+def _span(text: str) -> tuple[float, float]:
+    """START:END [m], two finite numbers with START < END."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"must be START:END [m], got {text!r}")
+    start, end = (_finite(p) for p in parts)
+    if not end > start:
+        raise argparse.ArgumentTypeError(f"END must be > START [m], got {text!r}")
+    return start, end
+
+
 def _port(text: str) -> int:
     try:
         port = int(text)
@@ -76,6 +101,22 @@ def _port(text: str) -> int:
 def _mode(text: str) -> Mode:
     try:
         return Mode.parse(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _step_model(text: str) -> str:
+    try:
+        return parse_step_model(text)  # "at_rest" reads as "at-rest"
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _configuration(text: str) -> str:
+    from drake_slip.scenarios import diagram_configuration
+
+    try:
+        return diagram_configuration(text)  # "closed_loop_walking" reads as "closed-loop-walking"
     except ValueError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
 
@@ -94,11 +135,40 @@ def _params(args) -> WalkerParams:
     return WalkerParams(m1=args.m1, m2=args.m2, z_c=args.z_c, g=args.g, u_max=args.u_max)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="drake-slip", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def _version() -> str:
+    """drake-slip's version and the Drake wheel's it runs on."""
+    import importlib.metadata
 
-    c = sub.add_parser("classify", help="recoverability of one state (regions, margins, control, step)")
+    try:
+        drake = importlib.metadata.version("drake")
+    except importlib.metadata.PackageNotFoundError:
+        drake = "not installed"
+    return f"drake-slip {__version__} (drake {drake}, Python {sys.version.split()[0]})"
+
+
+def _command(sub, name: str, summary: str, description: str) -> argparse.ArgumentParser:
+    """A subcommand: `summary` in `drake-slip --help`, `description` at the top of its own --help."""
+    return sub.add_parser(name, help=summary, description=description)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="drake-slip",
+        description="Recoverability of a two-mass LIPM walker whose stance foot slips: the paper's closed "
+        "forms, the hybrid Drake model, sweeps and figures. `drake-slip COMMAND --help` describes each command.",
+    )
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+
+    c = _command(
+        sub,
+        "classify",
+        "recoverability of one state (regions, margins, control, step)",
+        "The closed forms for one state (delta, delta_dot) in one contact mode: its region, the normal/slip pair "
+        "and nine set, the margins, the minimal control u*, the recovery step and whether one step recovers "
+        "after --delay. --foot-velocity also asks whether the slip-mode verdict survives the slip ending; "
+        "--forecast follows the hybrid model to the controller's first recovery step.",
+    )
     c.add_argument("--delta", type=_finite, required=True, help="delta = x_c - x_f [m]")
     c.add_argument("--delta-dot", type=_finite, required=True, help="d(delta)/dt [m/s]")
     c.add_argument("--mode", type=_mode, default=Mode.STICK, help="stick | slip-forward | slip-backward")
@@ -118,7 +188,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="also forecast the controller's first recovery step (when, where, how long) with the hybrid closed "
         "forms: the slide may end or leave the patch (see --patch-end); the controller decides now and every 1 ms",
     )
-    c.add_argument("--step-model", choices=STEP_MODELS, default="paper", help="for --forecast (default paper)")
+    c.add_argument(
+        "--step-model",
+        type=_step_model,
+        choices=STEP_MODEL_NAMES,
+        default="paper",
+        help="the recovery step's landing, for the step lines and --forecast: paper (the foot lands sliding, the "
+        "paper's closed forms) or at-rest (it lands at rest, sliding at --foot-velocity now, else 0)",
+    )
     c.add_argument(
         "--patch-end",
         type=_finite,
@@ -132,10 +209,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_params(c)
     c.set_defaults(run=_classify)
 
-    sc = sub.add_parser("scenarios", help="list the named scenarios")
+    sc = _command(
+        sub,
+        "scenarios",
+        "list the named scenarios",
+        "The named scenarios of `simulate --scenario` (drake_slip.scenarios.SCENARIOS), one line each.",
+    )
     sc.set_defaults(run=_scenarios)
 
-    sim = sub.add_parser("simulate", help="simulate a scenario with the Drake diagram (headless by default)")
+    sim = _command(
+        sub,
+        "simulate",
+        "simulate a scenario with the Drake diagram (headless by default)",
+        "Simulate a named scenario, with the overrides given, and write into --out: replay.html (a "
+        "self-contained Meshcat replay), time_histories.png, phase_plane.png and result.json. Never "
+        "overwrites a file without --force.",
+    )
     sim.add_argument("--scenario", default="paper-example", help="scenario name (see `drake-slip scenarios`)")
     sim.add_argument("--out", type=_folder, default="drake_slip_out", help="output folder (default ./drake_slip_out)")
     sim.add_argument(
@@ -149,13 +238,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--duration", type=_finite, default=None, help="simulated time [s] (default: the scenario's)")
     sim.add_argument(
-        "--step-model",
-        choices=("paper", "at_rest"),
+        "--mu",
+        type=_finite,
         default=None,
-        help="paper: a recovery step keeps the foot velocity; at_rest: every new foot lands at rest",
+        help="friction coefficient of the scenario's slippery patch [-] (default: the scenario's, 0.10 for "
+        "paper-example; a scenario without a patch needs --patch too)",
     )
-    sim.add_argument("--reaction-delay", type=_finite, default=None, help="delay before a recovery step [s]")
-    sim.add_argument("--max-step", type=_finite, default=None, help="longest recovery step [m]")
+    sim.add_argument(
+        "--patch",
+        type=_span,
+        default=None,
+        metavar="START:END",
+        help="where the slippery patch lies, in ground x [m] (the CoM starts at 0; default: the scenario's, "
+        "1.3:1.8 under the third foothold x = 1.5)",
+    )
+    sim.add_argument(
+        "--step-model",
+        type=_step_model,
+        choices=STEP_MODEL_NAMES,
+        default=None,
+        help="paper: a recovery step keeps the foot velocity; at-rest: every new foot lands at rest "
+        "(default: the scenario's, paper)",
+    )
+    sim.add_argument(
+        "--reaction-delay", type=_finite, default=None, help="recovery step delay [s] (default: the scenario's)"
+    )
+    sim.add_argument(
+        "--max-step", type=_finite, default=None, help="longest recovery step [m] (default: the scenario's)"
+    )
     sim.add_argument("--no-recovery-steps", action="store_true", help="never take a recovery step")
     sim.add_argument(
         "--policy",
@@ -177,14 +287,25 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--realtime-rate", type=_finite, default=1.0, help="with --meshcat: simulated s per wall s")
     sim.set_defaults(run=_simulate)
 
-    fg = sub.add_parser("figures", help="the paper's figures (Figs. 2-5), reproduced as PNG")
+    fg = _command(
+        sub,
+        "figures",
+        "the paper's figures (Figs. 2-5), reproduced as PNG",
+        "The paper's Figs. 2-5 from the closed forms (with the corrected P1/P4 pairing), as PNG files in --out.",
+    )
     fg.add_argument("--out", type=_folder, default="drake_slip_out/figures", help="output folder")
     fg.add_argument("--mu", type=_finite, default=0.15, help="friction coefficient of the slip figures [-]")
     fg.add_argument("--force", action="store_true", help="overwrite existing files")
     _add_params(fg)
     fg.set_defaults(run=_figures)
 
-    dg = sub.add_parser("diagram", help="render the wired Diagram with Graphviz (SVG)")
+    dg = _command(
+        sub,
+        "diagram",
+        "render the wired Diagram with Graphviz (SVG)",
+        "The Graphviz picture (SVG, needs `dot`) of the wired Drake Diagram of one configuration (--out FILE), "
+        "or of all three (--all DIR, named like the scripts in diagrams/).",
+    )
     target = dg.add_mutually_exclusive_group(required=True)
     target.add_argument("--out", type=_file, default=None, help="SVG file to write")
     target.add_argument(
@@ -192,42 +313,54 @@ def build_parser() -> argparse.ArgumentParser:
     )
     dg.add_argument(
         "--configuration",
-        default="closed_loop_walking",
-        help="closed_loop_walking | open_loop_ankle | standing_slip (default closed_loop_walking)",
+        type=_configuration,
+        default="closed-loop-walking",
+        help="closed-loop-walking | open-loop-ankle | standing-slip (default closed-loop-walking)",
     )
     dg.add_argument("--force", action="store_true", help="overwrite existing files")
     dg.set_defaults(run=_diagram)
 
-    sw = sub.add_parser(
+    sw = _command(
+        sub,
         "sweep",
-        help="a recoverability study over many slip conditions (CSV, spec, maps)",
-        description="Run the paper-example walk over many slip conditions: one row per case in results.csv, "
+        "a recoverability study over many slip conditions (CSV, spec, maps)",
+        "Run the paper-example walk over many slip conditions: one row per case in results.csv, "
         "the spec in spec.json, the maps in recovery_map.png and first_step_map.png. Rerunning into --out resumes.",
     )
     sw.add_argument(
         "--out", type=_folder, required=True, help="output folder: results.csv, spec.json, the two maps, chunks/"
     )
+    from drake_slip import sweep
+
+    base = {f.name: f.default for f in dataclasses.fields(sweep.SweepSpec)}  # the paper-example's values
     design = sw.add_mutually_exclusive_group()
     design.add_argument("--grid", action="store_true", help="every combination of the values (the default)")
-    design.add_argument("--samples", type=int, default=None, help="a seeded random sample of N cases instead")
-    sw.add_argument("--seed", type=int, default=None, help="seed of --samples (default 0)")
-    values = "V or V1,V2,... or LOW:HIGH:NUM (LOW:HIGH with --samples); default: the paper-example's"
-    sw.add_argument("--mu", metavar="V", help=f"patch friction coefficient [-]: {values}")
-    sw.add_argument(
-        "--delay",
-        "--reaction-delay",
-        dest="reaction_delay",
-        metavar="V",
-        help=f"reaction delay [s]: {values}",
+    design.add_argument(
+        "--samples", type=int, default=None, help="a seeded random sample of N cases instead (default: the grid)"
     )
-    sw.add_argument("--speed", metavar="V", help=f"walking speed [m/s]: {values}")
-    sw.add_argument("--step-length", metavar="V", help=f"nominal step length [m]: {values}")
-    sw.add_argument("--u-max", metavar="V", help=f"ankle CoP offset bound [m]: {values}")
-    sw.add_argument("--max-step", metavar="V", help=f"longest recovery step [m], inf for none: {values}")
-    sw.add_argument("--step-model", metavar="V", help="paper and/or at_rest, comma-separated (default paper)")
-    sw.add_argument("--patch-offset", metavar="V", help=f"how far past the patch start the heel lands [m]: {values}")
-    sw.add_argument("--patch-length", metavar="V", help=f"patch length [m]: {values}")
-    sw.add_argument("--duration", type=_finite, default=None, help="time after the heel strike on the patch [s] (3)")
+    sw.add_argument("--seed", type=int, default=None, help=f"seed of --samples (default {base['seed']})")
+    values = "V or V1,V2,... or LOW:HIGH:NUM (LOW:HIGH with --samples)"
+    for flags, meaning in (
+        (("--mu",), "patch friction coefficient [-]"),
+        (("--delay", "--reaction-delay"), "reaction delay [s]"),
+        (("--speed",), "walking speed [m/s]"),
+        (("--step-length",), "nominal step length [m]"),
+        (("--u-max",), "ankle CoP offset bound [m]"),
+        (("--max-step",), "longest recovery step [m], inf for none"),
+        (("--patch-offset",), "how far past the patch start the heel lands [m]"),
+        (("--patch-length",), "patch length [m]"),
+    ):
+        name = "reaction_delay" if flags[0] == "--delay" else flags[0][2:].replace("-", "_")
+        sw.add_argument(*flags, dest=name, metavar="V", help=f"{meaning}: {values} (default {base[name]:g})")
+    sw.add_argument(
+        "--step-model", metavar="V", help=f"paper and/or at-rest, comma-separated (default {base['step_model']})"
+    )
+    sw.add_argument(
+        "--duration",
+        type=_finite,
+        default=None,
+        help=f"time after the heel strike on the patch [s] (default {base['duration']:g})",
+    )
     sw.add_argument("--engine", choices=("exact", "drake"), default="exact", help="closed form (default) or Drake")
     sw.add_argument(
         "--policy",
@@ -242,7 +375,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="also compute the ground truth (oracle.recoverability) at each case's slip onset: oracle_* columns, "
         "each policy's recovery efficiency and the paper closed form's confusion table in the summary",
     )
-    sw.add_argument("--chunk-size", type=int, default=None, help="cases per chunk file [-] (default 50)")
+    sw.add_argument(
+        "--chunk-size", type=int, default=None, help=f"cases per chunk file [-] (default {base['chunk_size']})"
+    )
     where = sw.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per CPU)")
     where.add_argument("--scheduler", default=None, help="run on this Dask scheduler (ADDRESS, e.g. tcp://host:8786)")
@@ -252,11 +387,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def classify_report(
-    delta, delta_dot, p: WalkerParams, mode: Mode, mu: float, *, step_margin=0.0, delay=0.0, max_step=math.inf
+    delta,
+    delta_dot,
+    p: WalkerParams,
+    mode: Mode,
+    mu: float,
+    *,
+    step_margin=0.0,
+    delay=0.0,
+    max_step=math.inf,
+    step_model="paper",
+    foot_velocity=0.0,
 ) -> dict:
-    """Everything `drake-slip classify` reports about one state, as a JSON-ready dict."""
+    """Everything `drake-slip classify` reports about one state, as a JSON-ready dict.
+
+    The step (recovery_step, one_step_recoverable, latest_step_time) is taken after `delay` with
+    u_max meanwhile (bang-bang) and the slip persisting, in `step_model`: "paper", the paper's closed
+    forms (the foot lands sliding, delta_dot continuous); "at-rest", the controller's landing
+    (`policy.recovery_landing`) for a foot that lands at rest, from the state after the delay, with
+    the foot sliding at `foot_velocity` [m/s] now; it has no closed-form latest step time (None).
+    """
     if step_margin < 0:
         raise ValueError(f"step_margin must be >= 0 [m], got {step_margin}")
+    step_model = parse_step_model(step_model)
     region = analysis.classify(delta, delta_dot, p, mode, mu)
     margins = {}
     for m in Mode:
@@ -264,7 +417,18 @@ def classify_report(
         margins[m.label] = {"rs": m_rs, "rf": m_rf}
     # The step is taken after the reaction delay, with u_max applied meanwhile (bang-bang).
     u_pre = p.u_max if region is not Region.STABLE else 0.0
-    step = analysis.step_after_delay(delta, delta_dot, delay, p, mode, mu, u_r=u_pre, margin=step_margin)
+    if step_model == "paper":
+        step = analysis.step_after_delay(delta, delta_dot, delay, p, mode, mu, u_r=u_pre, margin=step_margin)
+        one_step = analysis.one_step_recoverable(
+            delta, delta_dot, p, mode, mu, delay=delay, max_step=max_step, u_r=u_pre, margin=step_margin
+        )
+        latest = analysis.latest_step_time(
+            delta, delta_dot, p, mode, mu, max_step=max_step, u_r=u_pre, margin=step_margin
+        )
+    else:
+        step = _step_at_rest(delta, delta_dot, foot_velocity, p, mode, mu, delay, u_pre, step_margin)
+        one_step = region is not Region.FALL_PRONE or abs(step) < max_step  # as the closed form: < max_step
+        latest = None
     return {
         "delta": delta,
         "delta_dot": delta_dot,
@@ -279,18 +443,28 @@ def classify_report(
         "s8_exists": analysis.s8_exists(p, mu),
         "margins": margins,
         "min_recovery_control": analysis.min_recovery_control(delta, delta_dot, p, mode, mu),
+        "step_model": step_model,
         "recovery_step": step,
         "step_needed": region is Region.FALL_PRONE,
-        "one_step_recoverable": analysis.one_step_recoverable(
-            delta, delta_dot, p, mode, mu, delay=delay, max_step=max_step, u_r=u_pre, margin=step_margin
-        ),
-        "latest_step_time": analysis.latest_step_time(
-            delta, delta_dot, p, mode, mu, max_step=max_step, u_r=u_pre, margin=step_margin
-        ),
+        "one_step_recoverable": one_step,
+        "latest_step_time": latest,
         "time_to_safety": analysis.time_to_safety(delta, delta_dot, p, mode, mu, u_r=u_pre),
         "delay": delay,
         "max_step": max_step,
     }
+
+
+def _step_at_rest(delta, delta_dot, foot_velocity, p, mode, mu, delay, u_r, margin) -> float:
+    """The at-rest recovery step x_st = delta+ - delta [m] after `delay` [s] under u_r [m], the mode
+    persisting: the controller's landing on ground of friction mu for a new foot that lands at rest."""
+    from drake_slip.hybrid import WalkerState
+    from drake_slip.policy import RecoveryPolicy, recovery_landing
+
+    v = foot_velocity
+    after = WalkerState(*(float(c) for c in analysis.state_trajectory(delta, delta_dot + v, 0.0, v, delay, p, mode, mu,
+                                                                     u_r=u_r)))  # fmt: skip
+    policy = RecoveryPolicy(step_margin=margin, max_step_length=math.inf)
+    return recovery_landing(policy, p, Terrain(mu=mu), "at-rest", after, mode, u_r) - after.delta
 
 
 def _json_number(x):
@@ -321,6 +495,20 @@ def _classify(args) -> int:
                 f"--mode {args.mode.label} is inconsistent with --foot-velocity {v} (a foot sliding "
                 f"{'forward' if v > 0 else 'backward'} is in {sliding.label})"
             )
+    if args.foot_velocity is not None:
+        from drake_slip.verdict import min_foot_speed, slip_verdict
+
+        p, v = _params(args), args.foot_velocity
+        verdict = slip_verdict(args.delta, args.delta_dot, v, p, args.mu)
+        slip_verdict_report = {
+            "foot_velocity": v,
+            "mode": verdict.mode.label,
+            "slip_region": verdict.slip_region.label,
+            "hybrid_region": verdict.hybrid_region.label,
+            "holds": verdict.holds,
+            "slip_end_time": verdict.slip_end_time,
+            "min_foot_speed": min_foot_speed(args.delta, args.delta_dot, p, args.mu, direction=v),
+        }
     report = classify_report(
         args.delta,
         args.delta_dot,
@@ -330,21 +518,11 @@ def _classify(args) -> int:
         step_margin=args.step_margin,
         delay=args.delay,
         max_step=args.max_step,
+        step_model=args.step_model,
+        foot_velocity=0.0 if args.foot_velocity is None else args.foot_velocity,
     )
     if args.foot_velocity is not None:
-        from drake_slip.verdict import min_foot_speed, slip_verdict
-
-        p, v = _params(args), args.foot_velocity
-        verdict = slip_verdict(args.delta, args.delta_dot, v, p, args.mu)
-        report["slip_verdict"] = {
-            "foot_velocity": v,
-            "mode": verdict.mode.label,
-            "slip_region": verdict.slip_region.label,
-            "hybrid_region": verdict.hybrid_region.label,
-            "holds": verdict.holds,
-            "slip_end_time": verdict.slip_end_time,
-            "min_foot_speed": min_foot_speed(args.delta, args.delta_dot, p, args.mu, direction=v),
-        }
+        report["slip_verdict"] = slip_verdict_report
     if args.forecast:
         report["forecast"] = forecast_report(args)
     elif args.patch_end is not None:
@@ -362,9 +540,15 @@ def _classify(args) -> int:
         f"min control     u* = {report['min_recovery_control']:+.4f} m (u_max = {args.u_max})",
         f"recovery step   {report['recovery_step']:+.4f} m behind the foot"
         + (" (needed)" if report["step_needed"] else " (not needed)")
-        + (f", after a {args.delay} s delay" if args.delay else ""),
+        + (f", after a {args.delay} s delay" if args.delay else "")
+        + f"; step model {report['step_model']} ({_LANDS[report['step_model']]})",
         f"one step        {'recovers' if report['one_step_recoverable'] else 'does not recover'}"
-        f" (max step {args.max_step} m); latest step at t = {report['latest_step_time']:.4f} s",
+        f" (max step {args.max_step} m); "
+        + (
+            f"latest step at t = {report['latest_step_time']:.4f} s"
+            if report["latest_step_time"] is not None
+            else "latest step time: a closed form of the paper step model only"
+        ),
     ]
     if "slip_verdict" in report:
         sv = report["slip_verdict"]
@@ -377,6 +561,9 @@ def _classify(args) -> int:
         lines.append(_forecast_line(report["forecast"], args.max_step))
     print("\n".join(lines))
     return 0
+
+
+_LANDS = {"paper": "the foot lands sliding, the paper's closed forms", "at-rest": "the foot lands at rest"}
 
 
 def forecast_report(args) -> dict:
@@ -452,8 +639,9 @@ def _simulate(args) -> int:
     from drake_slip import plots
     from drake_slip.outputs import check_writable, write_files
     from drake_slip.scenarios import run_scenario, scenario
+    from drake_slip.scripts import run_summary
 
-    config = scenario(args.scenario)
+    config = scenario(args.scenario, mu=args.mu, patch=args.patch)
     overrides = {}
     if args.duration is not None:
         overrides["duration"] = args.duration
@@ -502,12 +690,7 @@ def _simulate(args) -> int:
     files = {replay: html.encode("utf-8"), **{path: result.to_json().encode("utf-8") for path in json_files}}
     files.update({out / name: png for name, png in plots.run_figures(result).items()})
     written = write_files(files)
-    s = result.summary
-    print(
-        f"{result.scenario}: {result.outcome} after {s['duration']:.3f} s: {s['steps']} steps "
-        f"({s['recovery_steps']} recovery), {s['slips']} slips, {s['distance_walked']:.2f} m walked; "
-        f"{result.termination}"
-    )
+    print(run_summary(result))
     print("wrote " + ", ".join(str(p) for p in written))
     if args.meshcat:
         print(f"serving the replay at {meshcat.web_url()} (its time slider is under Open Controls); Ctrl-C to stop")
@@ -583,14 +766,10 @@ def _diagram(args) -> int:
 
     from drake_slip.diagram import render_svg
     from drake_slip.outputs import check_writable, write_files
-    from drake_slip.scenarios import DIAGRAM_CONFIGURATIONS, build_for
+    from drake_slip.scenarios import DIAGRAM_CONFIGURATIONS, build_for, diagram_file_stem
 
-    if args.configuration not in DIAGRAM_CONFIGURATIONS:
-        raise UsageError(
-            f"--configuration must be one of {', '.join(DIAGRAM_CONFIGURATIONS)}, got {args.configuration!r}"
-        )
-    if args.all_dir is not None:
-        jobs = [(name, Path(args.all_dir) / f"{name}.svg") for name in DIAGRAM_CONFIGURATIONS]
+    if args.all_dir is not None:  # named like the scripts beside them in diagrams/
+        jobs = [(name, Path(args.all_dir) / f"{diagram_file_stem(name)}.svg") for name in DIAGRAM_CONFIGURATIONS]
     else:
         jobs = [(args.configuration, Path(args.out))]
     check_writable([path for _, path in jobs], force=args.force)

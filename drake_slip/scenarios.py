@@ -1,8 +1,8 @@
 """Named scenarios (walking, slip onset, recovery) and `run_scenario`.
 
 Every scenario is a `ScenarioConfig`; `run_scenario(name, **overrides)` replaces any of its
-fields, builds the diagram with `diagram.build_diagram`, simulates and returns a
-`SimulationResult` whose `to_dict()` is the JSON of DESIGN.md.
+fields (and `mu`, `patch` its slippery patch), builds the diagram with `diagram.build_diagram`,
+simulates and returns a `SimulationResult` whose `to_dict()` is the JSON of DESIGN.md.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import math
 from dataclasses import dataclass, field
 
 from drake_slip.errors import CHATTERING, DIVERGED, SimulationError
-from drake_slip.hybrid import STEP_MODELS
+from drake_slip.hybrid import parse_step_model
+from drake_slip.labels import spelling
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import RecoveryPolicy
 from drake_slip.result import SimulationResult, build_result
@@ -33,7 +34,7 @@ class ScenarioConfig:
     gait: GaitSpec | None = field(default_factory=GaitSpec)  # None: standing, no heel strikes
     policy: RecoveryPolicy = field(default_factory=RecoveryPolicy)
     constant_ankle: float | None = None  # [m]: open loop, a constant CoP offset and no controller
-    step_model: str = "paper"  # "paper" or "at_rest"
+    step_model: str = "paper"  # "paper" or "at-rest" (also read as "at_rest", stored as "at-rest")
     control_period: float | None = 1e-3  # [s]; None: continuous control
     duration: float = 6.0  # [s]
     initial_state: tuple[float, float, float, float] | None = None  # (x_c, x_c_dot, x_f, x_f_dot);
@@ -55,8 +56,7 @@ class ScenarioConfig:
             if not isinstance(self.gait, GaitSpec):
                 raise ValueError(f"gait must be a GaitSpec or None (standing), got {type(self.gait).__name__}")
             self.gait.orbital_energy(self.params)  # ValueError if this gait cannot be walked by this walker
-        if not isinstance(self.step_model, str) or self.step_model not in STEP_MODELS:
-            raise ValueError(f"step_model must be one of {', '.join(STEP_MODELS)}, got {self.step_model!r}")
+        object.__setattr__(self, "step_model", parse_step_model(self.step_model))
         if self.control_period is not None:
             object.__setattr__(self, "control_period", require_positive("control_period", self.control_period))
             # A slide grows like exp(omega_s t): over one control period it must stay a float (e^600 ~ 1e260).
@@ -159,8 +159,8 @@ SCENARIOS: dict[str, ScenarioConfig] = {
 
 # The three diagram configurations of diagrams/ (closed loop, open loop, standing), as scenarios.
 DIAGRAM_CONFIGURATIONS: dict[str, ScenarioConfig] = {
-    "closed_loop_walking": SCENARIOS["paper-example"],
-    "open_loop_ankle": ScenarioConfig(
+    "closed-loop-walking": SCENARIOS["paper-example"],
+    "open-loop-ankle": ScenarioConfig(
         name="open-loop-ankle",
         description="the plant alone under a constant CoP offset u_r = 0.03 m: a heel-strike slip on mu = 0.15 "
         "that ends, then a push-off slip",
@@ -170,7 +170,7 @@ DIAGRAM_CONFIGURATIONS: dict[str, ScenarioConfig] = {
         initial_state=(0.0, 0.6, 0.2, 0.0),
         duration=1.0,
     ),
-    "standing_slip": ScenarioConfig(
+    "standing-slip": ScenarioConfig(
         name="standing-slip",
         description="standing on one foot on mu = 0.1 with the CoM 0.2 m behind it: the foot slips, the "
         "controller steps and balances with the ankle, no gait",
@@ -182,15 +182,76 @@ DIAGRAM_CONFIGURATIONS: dict[str, ScenarioConfig] = {
 }
 
 
-def scenario(name: str, /, **overrides) -> ScenarioConfig:
-    """The named scenario's configuration with `overrides` applied (ValueError for unknown names)."""
-    if name not in SCENARIOS:
+def diagram_configuration(name: str) -> str:
+    """The one spelling of a diagram configuration's name ("closed-loop-walking", also read as
+    "closed_loop_walking"); ValueError for unknown names."""
+    if isinstance(name, str) and spelling(name) in DIAGRAM_CONFIGURATIONS:
+        return spelling(name)
+    raise ValueError(f"configuration must be one of {', '.join(DIAGRAM_CONFIGURATIONS)}, got {name!r}")
+
+
+def diagram_file_stem(name: str) -> str:
+    """The file name (without suffix) of a configuration's script and picture in diagrams/: its name
+    as a Python file name, closed_loop_walking.py beside closed_loop_walking.svg."""
+    return diagram_configuration(name).replace("-", "_")
+
+
+def scenario(name: str, /, *, mu=None, patch=None, **overrides) -> ScenarioConfig:
+    """The named scenario's configuration with `overrides` (ScenarioConfig fields) applied, then
+    `mu` and `patch` (see `with_patch`). ValueError for unknown names and fields; "paper_example"
+    reads as "paper-example"."""
+    if not isinstance(name, str) or spelling(name) not in SCENARIOS:
         raise ValueError(f"scenario must be one of {', '.join(SCENARIOS)}, got {name!r}")
+    return _configured(SCENARIOS[spelling(name)], mu, patch, overrides)
+
+
+def _configured(config: ScenarioConfig, mu, patch, overrides: dict) -> ScenarioConfig:
     fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
     unknown = sorted(set(overrides) - fields)
     if unknown:
-        raise ValueError(f"unknown scenario field(s) {', '.join(unknown)}; fields are {', '.join(sorted(fields))}")
-    return dataclasses.replace(SCENARIOS[name], **overrides)
+        raise ValueError(
+            f"unknown scenario field(s) {', '.join(unknown)}; fields are {', '.join(sorted(fields))} "
+            "(and mu, patch)"
+        )
+    if overrides:
+        config = dataclasses.replace(config, **overrides)
+    return with_patch(config, mu=mu, patch=patch)
+
+
+def with_patch(config: ScenarioConfig, *, mu=None, patch=None) -> ScenarioConfig:
+    """`config` with its slippery patch changed: `mu` [-] (finite, >= 0) is the patch's friction
+    coefficient, `patch` = (x_start, x_end) [m] its extent in absolute ground x (the CoM starts at
+    x = 0; paper-example's patch is (1.3, 1.8), under its third foothold x = 1.5). The ground off the
+    patch keeps its friction. A scenario has at most one patch; one without a patch (walking) gets
+    one when both `patch` and `mu` are given. ValueError naming `mu` or `patch` otherwise."""
+    if mu is None and patch is None:
+        return config
+    if mu is not None:
+        mu = require_nonnegative("mu (the patch's friction coefficient)", mu)
+    if patch is not None:
+        if isinstance(patch, str) or not hasattr(patch, "__len__") or len(patch) != 2:
+            raise ValueError(f"patch must be (x_start, x_end) [m], got {patch!r}")
+        x_start, x_end = (require_finite(f"patch.{n}", v) for n, v in zip(("x_start", "x_end"), patch, strict=True))
+        if not x_end > x_start:
+            raise ValueError(f"patch.x_end must be > patch.x_start = {x_start} [m], got {x_end}")
+    patches = config.terrain.patches
+    if len(patches) > 1:
+        raise ValueError(
+            f"mu and patch change a scenario's one patch; {config.name} has {len(patches)}: replace its terrain instead"
+        )
+    if not patches:
+        if mu is None or patch is None:
+            missing = "mu (its friction)" if mu is None else "patch (where it lies)"
+            raise ValueError(
+                f"scenario {config.name} has no friction patch (ground mu = {config.terrain.mu}): a patch needs both "
+                f"patch=(x_start, x_end) and mu; {missing} is missing"
+            )
+        old = (x_start, x_end, mu)
+    else:
+        old = patches[0]
+    x_start, x_end = old[:2] if patch is None else (x_start, x_end)
+    terrain = Terrain(mu=config.terrain.mu, patches=((x_start, x_end, old[2] if mu is None else mu),))
+    return dataclasses.replace(config, terrain=terrain)
 
 
 def build_for(config: ScenarioConfig, *, meshcat=None, log_classifier: bool = False):
@@ -215,19 +276,24 @@ def build_for(config: ScenarioConfig, *, meshcat=None, log_classifier: bool = Fa
 
 
 def run_scenario(
-    name_or_config: str | ScenarioConfig, *, meshcat=None, realtime_rate: float = 0.0, **overrides
+    name_or_config: str | ScenarioConfig,
+    *,
+    meshcat=None,
+    realtime_rate: float = 0.0,
+    mu=None,
+    patch=None,
+    **overrides,
 ) -> SimulationResult:
-    """Simulate a scenario with the Drake diagram and return its result."""
+    """Simulate a scenario with the Drake diagram and return its result. `overrides` replace
+    ScenarioConfig fields; `mu` and `patch` change its slippery patch (`with_patch`):
+    run_scenario("paper-example", mu=0.16) is the paper-example walk on a mu = 0.16 patch."""
     from drake_slip.diagram import make_simulator
 
     realtime_rate = require_nonnegative("realtime_rate", realtime_rate)
-    config = name_or_config if isinstance(name_or_config, ScenarioConfig) else scenario(name_or_config, **overrides)
-    if isinstance(name_or_config, ScenarioConfig) and overrides:
-        fields = {f.name for f in dataclasses.fields(ScenarioConfig)}
-        unknown = sorted(set(overrides) - fields)
-        if unknown:
-            raise ValueError(f"unknown scenario field(s) {', '.join(unknown)}; fields are {', '.join(sorted(fields))}")
-        config = dataclasses.replace(config, **overrides)
+    if isinstance(name_or_config, ScenarioConfig):
+        config = _configured(name_or_config, mu, patch, overrides)
+    else:
+        config = scenario(name_or_config, mu=mu, patch=patch, **overrides)
     diagram, handles = build_for(config, meshcat=meshcat)
     simulator = make_simulator(diagram, handles, accuracy=config.accuracy, max_event_rate=config.max_event_rate)
     context = simulator.get_mutable_context()
@@ -255,4 +321,15 @@ def describe() -> list[tuple[str, str]]:
     return [(c.name, c.description) for c in SCENARIOS.values()]
 
 
-__all__ = ["SCENARIOS", "ScenarioConfig", "SimulationResult", "describe", "run_scenario", "scenario"]
+__all__ = [
+    "DIAGRAM_CONFIGURATIONS",
+    "SCENARIOS",
+    "ScenarioConfig",
+    "SimulationResult",
+    "describe",
+    "diagram_configuration",
+    "diagram_file_stem",
+    "run_scenario",
+    "scenario",
+    "with_patch",
+]

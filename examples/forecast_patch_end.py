@@ -49,7 +49,7 @@ def forecast_row(patch_end: float, mu: float, delay: float) -> dict:
         gait=None,
         initial_state=(delta, delta_dot, 0.0, 0.0),
         policy=RecoveryPolicy(reaction_delay=delay),
-        step_model="at_rest",
+        step_model="at-rest",
     )
     f = forecast_first_step(config, 0.0, config.initial_state, "slip-forward")
     return {
@@ -93,7 +93,9 @@ def write_figure(rows: list[dict], persisting: dict, path: Path, mu: float, dela
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--short", action="store_true", help="6 patch lengths (for tests)")
-    parser.add_argument("--out", default="drake_slip_out/forecast_patch_end", help="output folder")
+    parser.add_argument(
+        "--out", default="drake_slip_out/forecast_patch_end", help="output folder (default %(default)s)"
+    )
     parser.add_argument("--mu", type=float, default=0.064, help="patch friction [-] (default 0.064)")
     parser.add_argument("--delay", type=float, default=0.19, help="reaction delay [s] (default 0.19)")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")

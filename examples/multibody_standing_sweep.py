@@ -19,6 +19,8 @@ import io
 import sys
 from pathlib import Path
 
+from tqdm import tqdm
+
 from drake_slip.multibody.crosscheck import standing_sweep, summarize, sweep_grid
 from drake_slip.multibody.walker import ContactSettings
 from drake_slip.outputs import atomic_write_text, check_writable
@@ -41,7 +43,9 @@ def main(argv=None) -> int:
     parser.add_argument("--time-step", type=float, default=1e-3, help="the multibody plant's time step [s] (1e-3)")
     parser.add_argument("--workers", type=int, default=1, help="processes [-] (1)")
     parser.add_argument("--short", action="store_true", help="a 2 x 2 grid of 0.4 s cases (for tests)")
-    parser.add_argument("--out", default="drake_slip_out/multibody_standing_sweep", help="output folder")
+    parser.add_argument(
+        "--out", default="drake_slip_out/multibody_standing_sweep", help="output folder (default %(default)s)"
+    )
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
     args = parser.parse_args(argv)
     n_mu, n_u, duration = (2, 2, 0.4) if args.short else (args.n_mu, args.n_u, args.duration)
@@ -54,7 +58,14 @@ def main(argv=None) -> int:
         check_writable([target], force=args.force)
         contact = ContactSettings(time_step=args.time_step)
         cases = sweep_grid(n_mu, n_u, mu_range=(args.mu_min, args.mu_max))
-        rows = standing_sweep(cases, duration=duration, workers=args.workers, contact=contact)
+        rows = []
+        # Progress per case on a terminal (nothing elsewhere); with workers, a few cases per worker at a time.
+        batch = 1 if args.workers == 1 else 4 * args.workers
+        with tqdm(total=len(cases), desc="standing sweep", unit="case", disable=None) as bar:
+            for i in range(0, len(cases), batch):
+                part = cases[i : i + batch]
+                rows += standing_sweep(part, duration=duration, workers=args.workers, contact=contact)
+                bar.update(len(part))
     except (FileExistsError, ValueError) as e:
         parser.error(str(e))
     text = io.StringIO()

@@ -2,10 +2,13 @@
 
 import csv
 import importlib.util
+import io
 import json
+import sys
 from pathlib import Path
 
 import pytest
+import tqdm
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -18,17 +21,38 @@ def _load(relative: str):
 
 
 @pytest.mark.parametrize(
-    "name, outcome",
-    [("closed_loop_walking", "walking"), ("open_loop_ankle", "recovered"), ("standing_slip", "recovered")],
-)
-def test_diagram_script_simulates_and_writes_its_outputs(name, outcome, tmp_path):
-    """Each diagrams/ script runs a short simulation and writes result.json and replay.html."""
+    "name, outcome, says",
+    [("closed_loop_walking", "walking", "closed-loop-walking: walked without slipping for 0.300 s: 0 steps (0 "
+      "recovery steps), 0 slips, 0.30 m walked"),
+     ("open_loop_ankle", "recovered", "open-loop-ankle: open loop (constant u_r = +0.030 m, no controller): did not "
+      "fall in 0.300 s: 1 slip; the CoM moved"),
+     ("standing_slip", "recovered", "standing-slip: standing (no gait), recovered (slipped, did not fall) in 0.300 s: "
+      "1 recovery step")],
+)  # fmt: skip
+def test_diagram_script_simulates_and_writes_its_outputs(name, outcome, says, tmp_path, capsys):
+    """Each diagrams/ script runs a short simulation, writes result.json and replay.html, and says what
+    happened in words: only a walker with a gait walks, only one with a controller recovers."""
     script = _load(f"diagrams/{name}.py")
     assert script.main(["--short", "--out", str(tmp_path)]) == 0
     result = json.loads((tmp_path / "result.json").read_text())
     assert result["summary"]["duration"] == pytest.approx(0.3)
     assert result["outcome"] == outcome  # 0.3 s: walking before the patch; both standing slips recover
     assert "<html" in (tmp_path / "replay.html").read_text()[:2000].lower()
+    out = capsys.readouterr().out
+    assert out.startswith(says.replace("closed-loop-walking", "paper-example")), out
+    assert "{" not in out  # no raw dict
+    if name != "closed_loop_walking":
+        assert "walked" not in out and "steps (" not in out
+    if name == "open_loop_ankle":
+        assert "recovered" not in out
+
+
+def test_diagram_scripts_default_to_their_own_folders(capsys):
+    """Each diagram script's --out defaults to drake_slip_out/ and its own file name."""
+    for name in ("closed_loop_walking", "open_loop_ankle", "standing_slip"):
+        with pytest.raises(SystemExit):
+            _load(f"diagrams/{name}.py").main(["--help"])
+        assert f"(default drake_slip_out/{name})" in " ".join(capsys.readouterr().out.split())
 
 
 def test_diagram_script_refuses_to_overwrite(tmp_path, capsys):
@@ -51,10 +75,12 @@ def test_standing_slip_script_recovers_with_a_step(tmp_path):
     assert result["summary"]["recovery_steps"] == 1
 
 
-def test_study_example_writes_its_table_and_map(tmp_path):
-    """examples/study_reaction_delay.py --short writes a 4-row CSV and a PNG map."""
+def test_study_example_writes_its_table_and_map(tmp_path, capsys):
+    """examples/study_reaction_delay.py --short writes a 4-row CSV and a PNG map; its progress bar
+    writes nothing to a stderr that is not a terminal (no carriage returns in tests or logs)."""
     study = _load("examples/study_reaction_delay.py")
     assert study.main(["--short", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().err == ""
     lines = (tmp_path / "reaction_delay.csv").read_text().strip().splitlines()
     assert lines[0].startswith("mu,delay,outcome") and len(lines) == 5
     assert (tmp_path / "reaction_delay.png").read_bytes()[:4] == b"\x89PNG"
@@ -81,8 +107,11 @@ def test_interactive_example_uses_the_slider_values(capsys):
     """One run of the interactive example, and its re-run honours the patch friction it is given:
     mu = 0.23 slips stably (no recovery step), mu = 0.10 needs one."""
     interactive = _load("examples/interactive_meshcat.py")
-    assert interactive.main(["--runs", "1", "--duration", "0.3", "--realtime-rate", "100"]) == 0
-    assert "patch mu = 0.10" in capsys.readouterr().out
+    argv = ["--scenario", "paper_example", "--runs", "1", "--duration", "0.3", "--realtime-rate", "100"]
+    assert interactive.main(argv) == 0  # today's spelling paper_example reads as paper-example
+    out = capsys.readouterr().out
+    assert "patch mu = 0.10, u_max = 0.050 m: paper-example: walked without slipping for 0.300 s" in out
+    assert "{" not in out  # a sentence, not the summary dict
     from drake_slip.systems.visualizer import make_local_meshcat
 
     meshcat = make_local_meshcat()
@@ -139,3 +168,61 @@ def test_custom_controller_example_recovers_where_the_uncontrolled_walker_falls(
         example.main(["--duration", "2.5", "--out", str(tmp_path)])
     assert stop.value.code == 2 and "pass --force" in capsys.readouterr().err
     assert (tmp_path / "capture_point.json").read_bytes() == before
+
+
+WRITERS = sorted(p.relative_to(ROOT).as_posix() for p in [*ROOT.glob("examples/*.py"), *ROOT.glob("diagrams/*.py")]
+                 if p.stem != "interactive_meshcat")  # fmt: skip  (it writes nothing: a live Meshcat session)
+
+
+@pytest.mark.parametrize("relative", WRITERS)
+def test_every_script_defaults_to_its_own_folder_and_offers_force(relative, capsys):
+    """Each example and diagram script writes into drake_slip_out/<its name> by default and has --force."""
+    with pytest.raises(SystemExit) as stop:
+        _load(relative).main(["--help"])
+    assert stop.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(default drake_slip_out/{Path(relative).stem})" in text and "--force" in text, text
+
+
+@pytest.mark.parametrize(
+    ("relative", "existing", "argv"),
+    [("examples/slip_verdict_map.py", "slip_verdict_map.png", ["--short"]),
+     ("examples/study_reaction_delay.py", "reaction_delay.png", ["--short"]),
+     ("examples/reproduce_figures.py", "fig6_paper_example/phase_plane.png", ["--short"]),
+     ("examples/readme_images.py", "forecast_patch_end.png", []),
+     ("examples/multibody_standing_sweep.py", "standing_sweep.csv", ["--short"])],
+)  # fmt: skip
+def test_scripts_refuse_to_overwrite_without_force(relative, existing, argv, tmp_path, capsys):
+    """With one of its outputs already there, a script stops at once (exit 2, one error line naming
+    --force) and writes nothing: the file is unchanged and nothing else appears."""
+    (tmp_path / existing).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / existing).write_bytes(b"mine")
+    with pytest.raises(SystemExit) as stop:
+        _load(relative).main([*argv, "--out", str(tmp_path)])
+    assert stop.value.code == 2 and "pass --force" in capsys.readouterr().err
+    assert (tmp_path / existing).read_bytes() == b"mine"
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_file()) == [existing]
+
+
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_long_examples_show_progress_per_case_on_a_terminal(tmp_path, monkeypatch):
+    """On a terminal, the long study shows tqdm's bar: one update per case, up to all of them, on one line."""
+    relative, argv, cases = "examples/study_reaction_delay.py", ["--short"], 4
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    seen = []
+    real_update = tqdm.tqdm.update
+
+    def update(self, n=1):
+        seen.append(n)
+        return real_update(self, n)
+
+    monkeypatch.setattr(tqdm.tqdm, "update", update)
+    assert _load(relative).main([*argv, "--out", str(tmp_path)]) == 0
+    text = terminal.getvalue()
+    assert f"{cases}/{cases}" in text and "100%" in text and text.count("\n") == 1 and "\r" in text
+    assert seen == [1] * cases

@@ -65,12 +65,12 @@ def test_grid_expands_to_the_cartesian_product_in_dimension_order():
     assert [c.index for c in cases] == list(range(12))
     assert [(c.mu, c.reaction_delay, c.step_model) for c in cases[:4]] == [
         (0.1, 0.0, "paper"),
-        (0.1, 0.0, "at_rest"),
+        (0.1, 0.0, "at-rest"),
         (0.1, 0.05, "paper"),
-        (0.1, 0.05, "at_rest"),
+        (0.1, 0.05, "at-rest"),
     ]
     assert {(c.mu, c.reaction_delay, c.step_model) for c in cases} == {
-        (m, d, s) for m in (0.1, 0.2) for d in (0.0, 0.05, 0.1) for s in ("paper", "at_rest")
+        (m, d, s) for m in (0.1, 0.2) for d in (0.0, 0.05, 0.1) for s in ("paper", "at-rest")
     }
     base = SCENARIOS["paper-example"]
     for c in cases:
@@ -91,7 +91,7 @@ def test_random_sample_is_seeded_uniform_within_ranges_and_independent_per_dimen
     mu = np.array([c.mu for c in cases])
     assert mu.min() >= 0.05 and mu.max() < 0.25
     assert abs(mu.mean() - 0.15) < 0.01  # 5 standard errors of a uniform mean (0.0029)
-    assert {c.step_model for c in cases} == {"paper", "at_rest"}
+    assert {c.step_model for c in cases} == {"paper", "at-rest"}  # at_rest is read as at-rest
     assert {c.reaction_delay for c in cases} == {0.0}
     assert spec.cases() == cases
     assert SweepSpec(samples=400, seed=4, mu=Span(0.05, 0.25)).cases() != cases
@@ -748,7 +748,8 @@ def test_map_png_is_written_with_the_prediction_on_top(tmp_path):
 
 
 def test_progress_bar_is_one_updating_line_on_a_tty_and_silent_otherwise():
-    """On a TTY every update rewrites one line (carriage return, no newline until close); elsewhere nothing."""
+    """tqdm's bar: on a TTY updates rewrite one line (carriage returns, one newline at close), from the
+    resumed count to the total; elsewhere (a log file, a test's captured stderr) nothing at all."""
     import io
 
     class Tty(io.StringIO):
@@ -763,8 +764,8 @@ def test_progress_bar_is_one_updating_line_on_a_tty_and_silent_otherwise():
         bar.close()
     assert log.getvalue() == ""
     text = tty.getvalue()
-    assert text.count("\r") == 3 and text.count("\n") == 1 and text.endswith("\n")
-    assert "40/40 cases" in text and "100%" in text
+    assert text.startswith("\r") and text.count("\n") == 1 and text.endswith("\n")
+    assert "10/40" in text.split("\r")[1] and "40/40" in text.split("\r")[-1] and "100%" in text
 
 
 def test_cli_writes_results_spec_and_map_and_prints_a_summary(tmp_path, capsys):
