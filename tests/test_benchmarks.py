@@ -22,8 +22,12 @@ REALTIME_ROWS = (
     "walking, 1 ms sampled control",
     "paper-example, exact engine (run_exact)",
     "paper-example, scipy solve_ivp RK45",
+    "paper-example, stand-in (the floor)",
     "speed-up Drake / scipy (paper-example)",
     "speed-up exact / Drake (paper-example)",
+    "headroom: stand-in / Drake (paper-example)",
+    "calls: paper-example, 1 ms sampled control",
+    "calls: paper-example, stand-in (the floor)",
 )
 
 
@@ -57,8 +61,8 @@ def test_bench_classify_prints_its_table():
 
 def test_bench_realtime_prints_the_engine_rows():
     """bench_realtime.py with one short run exits 0 and prints one table with every row (the exact
-    engine, the scipy baseline and the two speed-ups among them), each with a value, and PASS/MISS
-    on the targeted ones."""
+    engine, the scipy baseline, the stand-in, the speed-ups among them and the Python calls per
+    simulated ms), each with a value, and PASS/MISS on the targeted ones."""
     done = _run(str(BENCHMARKS / "bench_realtime.py"), "--repeats", "1", "--duration", "0.5")
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
