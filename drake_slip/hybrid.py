@@ -117,6 +117,32 @@ def flow(x: WalkerState, u_r: float, p: WalkerParams, mode: Mode, mu: float) -> 
     return x.x_c_dot, analysis.com_acceleration(delta, u_r, p), x.x_f_dot, acc_f
 
 
+class Dynamics:
+    """`flow` and `analysis.friction_cone_margin` for one walker on plain floats, with the constants
+    computed once: the Drake plant's derivatives and witnesses call these thousands of times per
+    simulated second. The same float operations in the same order, so the results are
+    bit-identical (tests/test_plant.py::test_dynamics_is_bit_identical_to_flow_and_cone_margin)."""
+
+    __slots__ = ("com", "foot", "r1", "z_c")
+
+    def __init__(self, p: WalkerParams):
+        self.com = p.g / p.z_c  # analysis.com_acceleration: x_c_ddot = (g/z_c) (delta + r1 u_r)
+        self.foot = -(p.m1 * p.g / (p.m2 * p.z_c))  # analysis.foot_acceleration, sliding
+        self.r1, self.z_c = p.r1, p.z_c
+
+    def flow(self, x_c_dot: float, x_f_dot: float, delta: float, u_r: float, mode: float, mu: float) -> tuple:
+        """flow(x, u_r, p, Mode(mode), mu) for delta = x_c - x_f; `mode` is the stored Mode value."""
+        acc_c = self.com * (delta + self.r1 * u_r)
+        if mode == 0.0:  # Mode.STICK
+            return x_c_dot, acc_c, x_f_dot, 0.0
+        k = mu * self.z_c if mode == 1.0 else -mu * self.z_c  # Mode.SLIP_FORWARD, else SLIP_BACKWARD
+        return x_c_dot, acc_c, x_f_dot, self.foot * (delta + self.r1 * (u_r + k))
+
+    def cone_margin(self, delta: float, u_r: float, mu: float) -> float:
+        """analysis.friction_cone_margin(delta, u_r, p, mu) [m]."""
+        return self.r1 * mu * self.z_c - abs(delta + self.r1 * u_r)
+
+
 def slip_direction(x: WalkerState, u_r: float, p: WalkerParams) -> Mode:
     """Direction of a slip starting on the cone's edge: forward if the CoM is behind the foot."""
     return Mode.SLIP_FORWARD if x.x_c - x.x_f + p.r1 * u_r < 0.0 else Mode.SLIP_BACKWARD

@@ -616,6 +616,45 @@ def test_heel_strike_at_the_analytic_time(x0, mu, landing):
     assert (a, strike.mode_after) == hybrid.step_reset(b, mode0, landing, "paper", recovery=False)
 
 
+def test_heel_strike_from_beyond_the_trigger_waits_for_delta_to_rise_through_it():
+    """A sticking foot that starts with delta past step_trigger and moving back strikes only when
+    delta, having turned round below the trigger, rises through it (the closed form's second
+    crossing, within 1e-6 s): the touchdown guard is armed once delta is below the trigger."""
+    trigger, landing, mu = 0.3, -0.2, 0.8
+    delta0, delta_dot0 = 0.35, -0.8  # turns round at delta = 0.24 (orbital energy < 0)
+
+    def to_trigger(t):
+        return analysis.trajectory(delta0, delta_dot0, t, P, Mode.STICK, mu)[0] - trigger
+
+    t_turn = math.atanh(-delta_dot0 / (W_N * delta0)) / W_N  # delta_dot = 0
+    t_down = brentq(to_trigger, 0.0, t_turn, xtol=ROOT_XTOL)
+    t_up = brentq(to_trigger, t_turn, 2.0, xtol=ROOT_XTOL)
+    simulator, dut, context = open_loop(terrain=Terrain(mu=mu), trigger=trigger, landing=landing)
+    dut.set_state(context, x_c=delta0, x_c_dot=delta_dot0, x_f=0.0)
+    simulator.AdvanceTo(t_up + 0.05)
+    events = dut.get_events(context)
+    assert kinds(events) == [EventKind.HEEL_STRIKE]
+    assert t_down < t_turn < events[0].t
+    assert events[0].t == pytest.approx(t_up, abs=EVENT_TOL)
+    assert events[0].before.delta == pytest.approx(trigger, abs=EVENT_STATE_TOL)
+
+
+def test_dynamics_is_bit_identical_to_flow_and_cone_margin():
+    """hybrid.Dynamics (the plant's hot path) returns exactly hybrid.flow and analysis.friction_cone_margin,
+    bit for bit, on random states, inputs, modes and friction, for two walkers."""
+    rng = np.random.default_rng(13)
+    for p in (P, WalkerParams(m1=50.0, m2=7.3, z_c=0.87, g=9.7, u_max=0.04)):
+        dynamics = hybrid.Dynamics(p)
+        for _ in range(3000):
+            x = WalkerState(*rng.uniform(-3.0, 3.0, 4).tolist())
+            u, mu = float(rng.uniform(-p.u_max, p.u_max)), float(rng.choice([0.0, 0.1, rng.uniform(0.0, 1.0)]))
+            mode = MODES[int(rng.integers(3))]
+            assert dynamics.flow(x.x_c_dot, x.x_f_dot, x.x_c - x.x_f, u, float(mode), mu) == hybrid.flow(
+                x, u, p, mode, mu
+            )
+            assert dynamics.cone_margin(x.x_c - x.x_f, u, mu) == analysis.friction_cone_margin(x.delta, u, p, mu)
+
+
 # =============================================================================================
 # Transitions that no witness can see: input jumps and steps at control samples
 

@@ -14,8 +14,17 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
-from drake_slip import analysis, hybrid
-from drake_slip.hybrid import STEP_MODELS, EventKind, EventLog, EventRecord, StepRequest, WalkerState, flow, saturate
+from drake_slip import hybrid
+from drake_slip.hybrid import (
+    STEP_MODELS,
+    Dynamics,
+    EventKind,
+    EventLog,
+    EventRecord,
+    StepRequest,
+    WalkerState,
+    saturate,
+)
 from drake_slip.labels import Mode
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.validation import require_finite, require_positive
@@ -61,16 +70,24 @@ class TwoMassLipmPlant(LeafSystem):
     (a ZeroOrderHold) is then seen one integration step late, since unrestricted updates run
     first at an instant. Feed-through controllers, like RecoveryController, are not affected.
 
-    Witness functions (created once, chosen by the stored mode):
-    - slip_onset (sticking): r1 mu(x_f) z_c - |delta + r1 u_r|; triggers when it reaches 0.
-    - slip_end_forward / slip_end_backward (slipping): +-x_f_dot; triggers when the foot stops.
-    - touchdown (step_trigger connected): delta - step_trigger; triggers when it reaches 0.
-    - patch_edge_i (slipping): x_f - edge_i for the two edges around the foot; triggers when the
+    Guards (each a function that is positive until its event):
+    - slip onset (sticking): r1 mu(x_f) z_c - |delta + r1 u_r|; the foot starts to slide.
+    - slip end (slipping): +-x_f_dot; the sliding foot stops.
+    - touchdown (step_trigger connected): step_trigger - delta; a heel strike.
+    - reach: max_reach - |delta|; the CoM leaves the leg's reach ``max_reach`` [m]. Behind the
+      foot (delta falling through -max_reach) it is a fall: a FALL record at that instant. Ahead of
+      it (delta rising through +max_reach) it is forward progress, not a fall: the walker is past
+      its foot and moving forward, the next step catches it; no record.
+    - patch edge (slipping): x_f - edge for the two edges around the foot, either direction; the
       sliding foot crosses onto another friction patch (no reset: it only ends the step there).
-    - reach: max_reach - |delta|; triggers when the CoM leaves the leg's reach ``max_reach`` [m].
-      Behind the foot (delta falling through -max_reach) it is a fall: a FALL record at that
-      instant. Ahead of it (delta rising through +max_reach) it is forward progress, not a fall:
-      the walker is past its foot and moving forward, the next step catches it; no record.
+
+    Witness functions (created once, chosen by the stored mode): one per mode for the guards of
+    that mode that are positive at the start of every integration step, their minimum, since Drake
+    isolates a witness by its sign alone (the same steps and event times as one witness per guard,
+    at a third of the calls): sticking, slip onset, reach and touchdown; slipping, reach and
+    touchdown, beside slip end (zero at a slip's onset) and the patch edges. A touchdown guard
+    that is not positive when the witnesses are chosen (delta at or past step_trigger, e.g. after
+    a step that landed there) has its own witness, as Drake then waits for it to become positive.
 
     A step (at a sample or a heel strike) that lands with |delta+| > max_reach is a fall at that
     instant; a state found beyond the reach at a sample without a step (one set there) is a fall
@@ -124,35 +141,37 @@ class TwoMassLipmPlant(LeafSystem):
         self.DeclareVectorOutputPort("friction_coefficient", 1, self._calc_mu, prerequisites_of_calc={self.xc_ticket()})
         self.DeclareStateOutputPort("events", self._log)
 
-        kPos = WitnessFunctionDirection.kPositiveThenNonPositive
-        kNeg = WitnessFunctionDirection.kNegativeThenNonNegative
-        self._w_onset = self.MakeWitnessFunction(
-            "slip_onset", kPos, self._onset_guard, UnrestrictedUpdateEvent(self._on_slip_onset)
-        )
-        self._w_end_forward = self.MakeWitnessFunction(
-            "slip_end_forward", kPos, lambda c: self._state(c).x_f_dot, UnrestrictedUpdateEvent(self._on_slip_end)
-        )
-        self._w_end_backward = self.MakeWitnessFunction(
-            "slip_end_backward", kPos, lambda c: -self._state(c).x_f_dot, UnrestrictedUpdateEvent(self._on_slip_end)
-        )
-        self._w_touchdown = self.MakeWitnessFunction(
-            "touchdown", kNeg, self._touchdown_guard, UnrestrictedUpdateEvent(self._on_touchdown)
-        )
-        self._w_reach = self.MakeWitnessFunction(
-            "reach", kPos, self._reach_guard, UnrestrictedUpdateEvent(self._on_reach_exit)
-        )
-        self._mode_witnesses = {
-            Mode.STICK: [self._w_onset, self._w_reach],
-            Mode.SLIP_FORWARD: [self._w_end_forward, self._w_reach],
-            Mode.SLIP_BACKWARD: [self._w_end_backward, self._w_reach],
-        }
+        self._dynamics = Dynamics(self.params)
+        # One witness per set of guards (docstring); its handler applies the guards that fired, in
+        # this order: slip end or onset, reach, touchdown.
+        witness = {
+            guards: self.MakeWitnessFunction(
+                "|".join(guards), WitnessFunctionDirection.kPositiveThenNonPositive,
+                lambda c, g=guards: min(self._guard_values(c, g)),
+                UnrestrictedUpdateEvent(lambda c, e, s, g=guards: self._on_guards(c, s, g)),
+            )
+            for guards in ((_ONSET, _REACH, _TOUCHDOWN), (_ONSET, _REACH), (_REACH, _TOUCHDOWN), (_REACH,),
+                           (_TOUCHDOWN,), (_END_FORWARD,), (_END_BACKWARD,))
+        }  # fmt: skip
+        # The lists by mode and touchdown guard: none (step_trigger unconnected), in the mode's
+        # witness (positive), or apart (not positive).
+        self._witness_lists = {}
+        for mode, first in ((Mode.STICK, ()), (Mode.SLIP_FORWARD, (_END_FORWARD,)),
+                            (Mode.SLIP_BACKWARD, (_END_BACKWARD,))):  # fmt: skip
+            base = (_ONSET, _REACH) if mode is Mode.STICK else (_REACH,)
+            lists = {
+                None: [witness[g] for g in (first, base) if g],
+                True: [witness[g] for g in (first, base + (_TOUCHDOWN,)) if g],
+                False: [witness[g] for g in (first, base, (_TOUCHDOWN,)) if g],
+            }
+            self._witness_lists[float(mode)] = lists
         # A sliding foot crossing a patch edge changes mu, a jump in the flow: one witness per edge
         # (x_f - edge, either direction) makes the integrator stop exactly there. No state changes.
         self._edges = self.terrain.edges.tolist()
         self._w_edges = [
             self.MakeWitnessFunction(
                 f"patch_edge_{i}", WitnessFunctionDirection.kCrossesZero,
-                lambda c, e=edge: self._state(c).x_f - e, PublishEvent(lambda c, ev: None),
+                lambda c, e=edge: self._read_x(c)[2] - e, PublishEvent(lambda c, ev: None),
             )
             for i, edge in enumerate(self._edges)
         ]  # fmt: skip
@@ -163,8 +182,14 @@ class TwoMassLipmPlant(LeafSystem):
 
     # -- Context access ---------------------------------------------------------------------
 
+    @staticmethod
+    def _read_x(context) -> list[float]:
+        """[x_c, x_c_dot, x_f, x_f_dot] [m, m/s, m, m/s]: the one read of the state per callback
+        (a LeafSystem's continuous state is a BasicVector; the list is a copy)."""
+        return context.get_continuous_state_vector().get_value().tolist()
+
     def _state(self, context) -> WalkerState:
-        return WalkerState._make(context.get_continuous_state_vector().CopyToVector().tolist())
+        return WalkerState._make(self._read_x(context))
 
     def _mode_of(self, context) -> Mode:
         return _MODES[int(context.get_discrete_state(self._mode).GetAtIndex(0))]
@@ -243,38 +268,51 @@ class TwoMassLipmPlant(LeafSystem):
         output.SetAtIndex(0, self.terrain.mu_at(self._state(context).x_f))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        # The hot path: a few direct Context reads, then the pure flow.
-        x = WalkerState._make(context.get_continuous_state_vector().CopyToVector().tolist())
-        mode = _MODES[int(context.get_discrete_state(self._mode).GetAtIndex(0))]
+        # The hot path: one read each of the state, the mode and the ankle input, then the flow.
+        x_c, x_c_dot, x_f, x_f_dot = context.get_continuous_state_vector().get_value().tolist()
+        mode = context.get_discrete_state(self._mode).GetAtIndex(0)
         if self.control_period:
             u = context.get_discrete_state(self._held_u).GetAtIndex(0)
         else:
             u = self._commanded_u(context)
-        derivatives.SetFromVector(flow(x, u, self.params, mode, self.terrain.mu_at(x.x_f)))
+        flow = self._dynamics.flow(x_c_dot, x_f_dot, x_c - x_f, u, mode, self.terrain.mu_at(x_f))
+        derivatives.SetFromVector(flow)
 
     def DoGetWitnessFunctions(self, context):
-        mode = self._mode_of(context)
-        witnesses = self._mode_witnesses[mode]
-        if mode is not Mode.STICK and self._edges:  # the edges around the sliding foot
-            i = bisect.bisect_right(self._edges, self._state(context).x_f)
+        mode = context.get_discrete_state(self._mode).GetAtIndex(0)
+        lists = self._witness_lists[mode]
+        has_trigger = self._trigger_in.HasValue(context)
+        if mode == 0.0 and not has_trigger:  # sticking, no gait: the state does not matter
+            return lists[None]
+        x_c, _, x_f, _ = self._read_x(context)
+        if has_trigger:
+            witnesses = lists[self._trigger_in.Eval(context)[0] - (x_c - x_f) > 0.0]
+        else:
+            witnesses = lists[None]
+        if mode != 0.0 and self._edges:  # the edges around the sliding foot
+            i = bisect.bisect_right(self._edges, x_f)
             witnesses = witnesses + self._w_edges[max(i - 1, 0) : i + 1]
-        if self._trigger_in.HasValue(context):
-            return witnesses + [self._w_touchdown]
         return witnesses
 
     # -- Guards ---------------------------------------------------------------------------------
 
-    def _onset_guard(self, context) -> float:
-        x_c, _, x_f, _ = context.get_continuous_state_vector().CopyToVector().tolist()
-        return analysis.friction_cone_margin(x_c - x_f, self._applied_u(context), self.params, self.terrain.mu_at(x_f))
-
-    def _reach_guard(self, context) -> float:
-        x_c, _, x_f, _ = context.get_continuous_state_vector().CopyToVector().tolist()
-        return self.max_reach - abs(x_c - x_f)
-
-    def _touchdown_guard(self, context) -> float:
-        x_c, _, x_f, _ = context.get_continuous_state_vector().CopyToVector().tolist()
-        return x_c - x_f - self._trigger_in.Eval(context).item()
+    def _guard_values(self, context, guards) -> list[float]:
+        """The guards' values in `context`, each positive until its event [m, or m/s for slip end]."""
+        x_c, _, x_f, x_f_dot = self._read_x(context)
+        delta = x_c - x_f
+        values = []
+        for guard in guards:
+            if guard is _ONSET:
+                u = context.get_discrete_state(self._held_u).GetAtIndex(0) if self.control_period else (
+                    self._commanded_u(context))  # fmt: skip
+                values.append(self._dynamics.cone_margin(delta, u, self.terrain.mu_at(x_f)))
+            elif guard is _REACH:
+                values.append(self.max_reach - abs(delta))
+            elif guard is _TOUCHDOWN:
+                values.append(self._trigger_in.Eval(context)[0] - delta)
+            else:
+                values.append(x_f_dot if guard is _END_FORWARD else -x_f_dot)
+        return values
 
     # -- Events ---------------------------------------------------------------------------------
 
@@ -298,25 +336,37 @@ class TwoMassLipmPlant(LeafSystem):
     def _u_for_event(self, context, held: float) -> float:
         return held if self.control_period else self._commanded_u(context)
 
-    def _on_slip_onset(self, context, event, state):
+    def _on_guards(self, context, state, guards):
+        """A witness of `guards` fired: apply those at or below zero in `context` (where Drake found
+        the crossing), each to the state as the previous one left it; the first termination wins."""
+        status = None
+        for guard, value in zip(guards, self._guard_values(context, guards), strict=True):
+            if value <= 0.0:
+                result = _RULES[guard](self, context, state)
+                status = status or result
+        return status
+
+    def _slip_onset(self, context, state):
         x, mode, held = self._read(state)
         if mode is not Mode.STICK:  # an earlier event at this instant already changed the mode
-            return
+            return None
         records = []
         new_mode = hybrid.start_slip(context.get_time(), x, self._u_for_event(context, held), self.params,
                                      self.terrain, records)  # fmt: skip
         self._write(state, x, new_mode, records)
+        return None
 
-    def _on_slip_end(self, context, event, state):
+    def _slip_end(self, context, state):
         x, mode, held = self._read(state)
         if mode is Mode.STICK:
-            return
+            return None
         records = []
         x, mode = hybrid.end_slip(context.get_time(), x, mode, self._u_for_event(context, held), self.params,
                                   self.terrain, records)  # fmt: skip
         self._write(state, x, mode, records)
+        return None
 
-    def _on_reach_exit(self, context, event, state):
+    def _reach_exit(self, context, state):
         x, mode, _ = self._read(state)
         records = []
         message = hybrid.leave_reach(context.get_time(), x, mode, self.max_reach, self.terrain, records, reset=False)
@@ -330,7 +380,7 @@ class TwoMassLipmPlant(LeafSystem):
         message = hybrid.leave_reach(t, x, mode, self.max_reach, self.terrain, records, reset=reset)
         return EventStatus.ReachedTermination(self, message)
 
-    def _on_touchdown(self, context, event, state):
+    def _touchdown(self, context, state):
         if not self._landing_in.HasValue(context):
             raise ValueError("TwoMassLipmPlant: step_trigger is connected but step_landing is not")
         x, mode, held = self._read(state)
@@ -362,3 +412,14 @@ class TwoMassLipmPlant(LeafSystem):
 
 
 _MODES = tuple(Mode)
+# The guards (docstring), in the order their rules apply when several fire at one instant.
+_END_FORWARD, _END_BACKWARD, _ONSET, _REACH, _TOUCHDOWN = (
+    "slip_end_forward", "slip_end_backward", "slip_onset", "reach", "touchdown"
+)  # fmt: skip
+_RULES = {
+    _END_FORWARD: TwoMassLipmPlant._slip_end,
+    _END_BACKWARD: TwoMassLipmPlant._slip_end,
+    _ONSET: TwoMassLipmPlant._slip_onset,
+    _REACH: TwoMassLipmPlant._reach_exit,
+    _TOUCHDOWN: TwoMassLipmPlant._touchdown,
+}
