@@ -2,27 +2,25 @@
 
 from __future__ import annotations
 
-import bisect
-import math
 import shutil
 import subprocess
 from typing import NamedTuple
 
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus, System
+from pydrake.systems.framework import DiagramBuilder, System
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from drake_slip.errors import CHATTERING, DIVERGED
+from drake_slip.errors import CHATTERING  # noqa: F401 (re-exported: how the plant's chattering message starts)
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import RecoveryPolicy
 from drake_slip.systems import PeriodicGait, RecoveryController, RegionClassifier, TwoMassLipmPlant
+from drake_slip.systems.plant import MAX_EVENT_RATE
 from drake_slip.validation import require_finite, require_positive
 from drake_slip.walking import GaitSpec
 
 INTEGRATOR = "runge_kutta3"  # cheapest accurate scheme for these smooth per-mode linear flows
 DEFAULT_ACCURACY = 1e-7  # integrator and context accuracy: event times to ~3e-8 s (DRAKE_NOTES 1)
 DEFAULT_MAX_STEP = 0.01  # [s]
-MAX_EVENT_RATE = 200.0  # hybrid events per simulated second beyond which a run is chattering
 
 
 class WalkerHandles(NamedTuple):
@@ -181,9 +179,11 @@ def make_simulator(
     max_event_rate: float = MAX_EVENT_RATE,
 ) -> Simulator:
     """A Simulator with RK3 at `accuracy` (set on both the integrator and the Context: witness
-    localization needs the latter; DRAKE_NOTES 0.1) and a monitor that terminates the run, for
+    localization needs the latter; DRAKE_NOTES 0.1), whose plant terminates the run, for
     `run_scenario` to raise a SimulationError, when more than `max_event_rate` hybrid events
-    happen within one simulated second (chattering) or the state is no longer finite.
+    happen within one simulated second (chattering) or the state is no longer finite. The plant
+    checks both where it writes its records and at its samples, so the simulator needs no
+    monitor (a Python call after every integration step).
 
     The leg's reach is the plant's own (`TwoMassLipmPlant(max_reach=...)`): its witness and
     handlers end the run at a fall or at forward progress, at the exact instant. `max_reach` [m],
@@ -208,30 +208,9 @@ def make_simulator(
     integrator = ResetIntegratorFromFlags(simulator, INTEGRATOR, max_step)
     integrator.set_target_accuracy(accuracy)
     simulator.get_mutable_context().SetAccuracy(accuracy)
-    plant = handles.plant
     try:
-        plant_context = plant.GetMyContextFromRoot(simulator.get_context())  # the monitor's root is this context
+        plant_context = handles.plant.GetMyContextFromRoot(simulator.get_mutable_context())
     except RuntimeError:
         raise ValueError("handles.plant must be a subsystem of diagram (the diagram of add_walker's builder)") from None
-
-    counted = [0]  # events already checked for chattering
-
-    def monitor(root_context):
-        x = plant.get_state(plant_context)
-        if not all(map(math.isfinite, x)):
-            return EventStatus.ReachedTermination(plant, f"{DIVERGED}: the state is not finite ({x})")
-        events = plant.get_events(plant_context)
-        if len(events) > counted[0]:
-            counted[0] = len(events)
-            recent = bisect.bisect_right([e.t for e in events], root_context.get_time() - 1.0)
-            if len(events) - recent > max_event_rate:
-                # (EventStatus.Failed from a Python monitor crashes pydrake 1.51; run_scenario turns
-                # this termination into a SimulationError instead.)
-                return EventStatus.ReachedTermination(
-                    plant, f"{CHATTERING}: {len(events) - recent} hybrid events in the last simulated second "
-                    f"(more than {max_event_rate:g}); last: {events[-1].kind.label} at t = {events[-1].t:.6f} s",
-                )  # fmt: skip
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(monitor)
+    handles.plant.set_max_event_rate(plant_context, max_event_rate)
     return simulator

@@ -303,6 +303,23 @@ def test_make_simulator_rejects_non_positive_settings(kwargs):
         make_simulator(diagram, handles, **kwargs)
 
 
+def test_a_state_no_longer_finite_ends_the_run_at_the_next_sample():
+    """make_simulator's plant ends the run with a 'diverged' termination at the first sample that finds
+    the state not finite (here the state is made so behind set_state's back), and the plant's
+    max_event_rate in the Context is make_simulator's."""
+    from drake_slip.errors import DIVERGED
+
+    diagram, handles = build_diagram(params=P, terrain=Terrain(mu=0.8), constant_ankle=0.0)
+    simulator = make_simulator(diagram, handles, max_event_rate=7.0)
+    context = handles.plant.GetMyContextFromRoot(simulator.get_mutable_context())
+    assert context.get_numeric_parameter(0).GetAtIndex(0) == 7.0
+    context.SetContinuousState([0.0, math.nan, 0.1, 0.0])
+    status = simulator.AdvanceTo(1.0)
+    assert status.reason() == status.ReturnReason.kReachedTerminationCondition
+    assert status.message().startswith(f"{DIVERGED}: the state is not finite")
+    assert simulator.get_context().get_time() == 0.0
+
+
 def _crossing(d0: float, v0: float, level: float) -> float:
     """The time [s] the sticking walker's delta(t) (analysis.trajectory) reaches `level`, by brentq."""
     from scipy.optimize import brentq

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import bisect
+import math
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (
+    BasicVector,
     DiscreteStateIndex,
     EventStatus,
     LeafSystem,
@@ -15,6 +17,7 @@ from pydrake.systems.framework import (
 )
 
 from drake_slip import hybrid
+from drake_slip.errors import CHATTERING, DIVERGED
 from drake_slip.hybrid import (
     STEP_MODELS,
     Dynamics,
@@ -28,6 +31,8 @@ from drake_slip.hybrid import (
 from drake_slip.labels import Mode
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.validation import require_finite, require_positive
+
+MAX_EVENT_RATE = 200.0  # hybrid events per simulated second beyond which a run is chattering (the default)
 
 
 class TwoMassLipmPlant(LeafSystem):
@@ -94,6 +99,11 @@ class TwoMassLipmPlant(LeafSystem):
     unless it is ahead of the foot and moving forward. All of these are hybrid.leave_reach, and
     each ends the run: its handler returns EventStatus.ReachedTermination with the message, so
     `Simulator.AdvanceTo` returns kReachedTerminationCondition at that very instant.
+
+    The plant ends the run the same way, with a message starting with errors.CHATTERING, when
+    its records make more than ``max_event_rate`` hybrid events within one simulated second (a
+    numeric parameter of the Context, MAX_EVENT_RATE by default: `set_max_event_rate`), and with
+    one starting with errors.DIVERGED when a sample finds the state no longer finite.
     """
 
     def __init__(
@@ -123,6 +133,7 @@ class TwoMassLipmPlant(LeafSystem):
         self._mode = int(self.DeclareDiscreteState(1))
         self._held_u = int(self.DeclareDiscreteState(1))
         self._log = self.DeclareAbstractState(AbstractValue.Make(EventLog()))
+        self._max_event_rate = int(self.DeclareNumericParameter(BasicVector([MAX_EVENT_RATE])))
 
         self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
         self._step_in = self.DeclareVectorInputPort("step_command", 2)
@@ -243,6 +254,12 @@ class TwoMassLipmPlant(LeafSystem):
         context.SetDiscreteState(self._mode, [float(mode)])
         context.SetDiscreteState(self._held_u, [u])
 
+    def set_max_event_rate(self, context, max_event_rate: float) -> None:
+        """More than `max_event_rate` hybrid events within one simulated second end the run in
+        `context` as chattering (diagram.make_simulator sets it)."""
+        rate = require_positive("max_event_rate", max_event_rate)
+        context.get_mutable_numeric_parameter(self._max_event_rate).SetAtIndex(0, rate)
+
     def get_state(self, context) -> WalkerState:
         """The continuous state in `context`."""
         return self._state(context)
@@ -326,12 +343,26 @@ class TwoMassLipmPlant(LeafSystem):
         mode = _MODES[int(discrete.get_vector(self._mode).GetAtIndex(0))]
         return x, mode, discrete.get_vector(self._held_u).GetAtIndex(0)
 
-    def _write(self, state, x: WalkerState, mode: Mode, records: list) -> None:
+    def _write(self, context, state, x: WalkerState, mode: Mode, records: list, status=None):
+        """Write the state, the mode and the new records; returns `status`, or, if the run goes on
+        (status None), a termination when the records make it chatter."""
         state.get_mutable_continuous_state().SetFromVector(list(x))
         state.get_mutable_discrete_state(self._mode).SetAtIndex(0, float(mode))
-        if records:
-            log = state.get_abstract_state(self._log).get_value()
-            state.get_mutable_abstract_state(self._log).set_value(log.appended(*records))
+        if not records:
+            return status
+        log = state.get_abstract_state(self._log).get_value().appended(*records)
+        state.get_mutable_abstract_state(self._log).set_value(log)
+        if status is not None:
+            return status
+        rate = context.get_numeric_parameter(self._max_event_rate).GetAtIndex(0)
+        last = log.records[-1]
+        recent = len(log) - bisect.bisect_right([r.t for r in log.records], last.t - 1.0)
+        if recent <= rate:
+            return None
+        return EventStatus.ReachedTermination(
+            self, f"{CHATTERING}: {recent} hybrid events in the last simulated second (more than {rate:g}); "
+            f"last: {last.kind.label} at t = {last.t:.6f} s",
+        )  # fmt: skip
 
     def _u_for_event(self, context, held: float) -> float:
         return held if self.control_period else self._commanded_u(context)
@@ -353,8 +384,7 @@ class TwoMassLipmPlant(LeafSystem):
         records = []
         new_mode = hybrid.start_slip(context.get_time(), x, self._u_for_event(context, held), self.params,
                                      self.terrain, records)  # fmt: skip
-        self._write(state, x, new_mode, records)
-        return None
+        return self._write(context, state, x, new_mode, records)
 
     def _slip_end(self, context, state):
         x, mode, held = self._read(state)
@@ -363,15 +393,13 @@ class TwoMassLipmPlant(LeafSystem):
         records = []
         x, mode = hybrid.end_slip(context.get_time(), x, mode, self._u_for_event(context, held), self.params,
                                   self.terrain, records)  # fmt: skip
-        self._write(state, x, mode, records)
-        return None
+        return self._write(context, state, x, mode, records)
 
     def _reach_exit(self, context, state):
         x, mode, _ = self._read(state)
         records = []
         message = hybrid.leave_reach(context.get_time(), x, mode, self.max_reach, self.terrain, records, reset=False)
-        self._write(state, x, mode, records)
-        return EventStatus.ReachedTermination(self, message)
+        return self._write(context, state, x, mode, records, EventStatus.ReachedTermination(self, message))
 
     def _end_if_beyond_reach(self, t, x: WalkerState, mode: Mode, records: list, *, reset: bool):
         """After a reset or at a sample: end the run (an EventStatus) if |delta| > max_reach, else None."""
@@ -390,16 +418,17 @@ class TwoMassLipmPlant(LeafSystem):
                                    self._u_for_event(context, held), self.params, self.terrain, self.step_model,
                                    records)  # fmt: skip
         status = self._end_if_beyond_reach(context.get_time(), x, mode, records, reset=True)
-        self._write(state, x, mode, records)
-        return status
+        return self._write(context, state, x, mode, records, status)
 
     def _on_sample(self, context, state):
         u = self._commanded_u(context)
         if self.control_period:
             state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
         x, mode, _ = self._read(state)
-        records = []
         t = context.get_time()
+        if not all(map(math.isfinite, x)):
+            return EventStatus.ReachedTermination(self, f"{DIVERGED}: the state is not finite ({x})")
+        records = []
         x, mode = hybrid.sample(t, x, mode, u, self._step_request(context), self.params, self.terrain,
                                 self.step_model, records)  # fmt: skip
         status = None
@@ -407,7 +436,7 @@ class TwoMassLipmPlant(LeafSystem):
             stepped = any(r.kind is EventKind.RECOVERY_STEP for r in records)
             status = self._end_if_beyond_reach(t, x, mode, records, reset=stepped)
         if records:
-            self._write(state, x, mode, records)
+            return self._write(context, state, x, mode, records, status)
         return status
 
 
