@@ -320,6 +320,22 @@ def test_a_state_no_longer_finite_ends_the_run_at_the_next_sample():
     assert simulator.get_context().get_time() == 0.0
 
 
+def test_control_samples_that_change_nothing_leave_the_context_as_it_is():
+    """Walking on grippy ground, the plant's and the controller's samples change nothing (u_r = 0, the
+    memory stays), so Drake applies an unrestricted update only at the heel strikes, not at each of
+    the 1000 samples per second."""
+    config = scenarios.scenario("walking", duration=2.0)
+    diagram, handles = scenarios.build_for(config)
+    simulator = make_simulator(diagram, handles)
+    context = handles.plant.GetMyContextFromRoot(simulator.get_mutable_context())
+    x_c, x_c_dot, x_f, x_f_dot = config.start()
+    handles.plant.set_state(context, x_c=x_c, x_c_dot=x_c_dot, x_f=x_f, x_f_dot=x_f_dot)
+    simulator.AdvanceTo(config.duration)
+    strikes = handles.plant.get_events(context)
+    assert [e.kind for e in strikes] == [EventKind.HEEL_STRIKE] * 3
+    assert simulator.get_num_unrestricted_updates() == len(strikes)
+
+
 def _crossing(d0: float, v0: float, level: float) -> float:
     """The time [s] the sticking walker's delta(t) (analysis.trajectory) reaches `level`, by brentq."""
     from scipy.optimize import brentq

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import struct
+
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from drake_slip.hybrid import STEP_MODELS, WalkerState
 from drake_slip.hybrid_strategy import HybridStrategy
@@ -85,19 +87,29 @@ class RecoveryController(LeafSystem):
 
     def decision(self, context):
         """The `policy.Decision` for the inputs and memory in `context`."""
-        return self._decision.Eval(context)
+        return self._decision.Eval(context)[0]
 
     def _calc_decision(self, context, value):
-        x = WalkerState(*self._state_in.Eval(context).tolist())
+        # The cached value: (the decision, its memory as the discrete state's floats, or None if
+        # that is the stored memory already).
+        x = WalkerState._make(self._state_in.Eval(context).tolist())
         mode = Mode(int(self._mode_in.Eval(context)[0]))
-        active, *rest = context.get_discrete_state(self._memory).get_value().tolist()
-        memory = Memory(active > 0.5, *rest)
+        stored = context.get_discrete_state(self._memory).get_value().tolist()
+        memory = Memory(stored[0] > 0.5, *stored[1:])
         t = context.get_time()
         if self.strategy is not None:
-            value.set_value(self.strategy.decide(x, mode, t, memory))
+            decision = self.strategy.decide(x, mode, t, memory)
         else:
-            value.set_value(decide(self.policy, self.params, self.terrain, self.step_model, x, mode, t, memory))
+            decision = decide(self.policy, self.params, self.terrain, self.step_model, x, mode, t, memory)
+        new = [float(v) for v in decision.memory]
+        value.set_value((decision, None if struct.pack("4d", *new) == struct.pack("4d", *stored) else new))
 
     def _remember(self, context, state):
-        memory = self.decision(context).memory
-        state.get_mutable_discrete_state(self._memory).SetFromVector([float(v) for v in memory])
+        new = self._decision.Eval(context)[1]
+        if new is None:  # the memory stays: Drake then keeps the Context as it is
+            return _DID_NOTHING
+        state.get_mutable_discrete_state(self._memory).SetFromVector(new)
+        return None
+
+
+_DID_NOTHING = EventStatus.DidNothing()

@@ -422,12 +422,13 @@ class TwoMassLipmPlant(LeafSystem):
 
     def _on_sample(self, context, state):
         u = self._commanded_u(context)
-        if self.control_period:
-            state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
-        x, mode, _ = self._read(state)
+        x, mode, held = self._read(state)
         t = context.get_time()
         if not all(map(math.isfinite, x)):
             return EventStatus.ReachedTermination(self, f"{DIVERGED}: the state is not finite ({x})")
+        held_changed = self.control_period is not None and not _same_float(u, held)
+        if held_changed:
+            state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
         records = []
         x, mode = hybrid.sample(t, x, mode, u, self._step_request(context), self.params, self.terrain,
                                 self.step_model, records)  # fmt: skip
@@ -437,9 +438,20 @@ class TwoMassLipmPlant(LeafSystem):
             status = self._end_if_beyond_reach(t, x, mode, records, reset=stepped)
         if records:
             return self._write(context, state, x, mode, records, status)
+        if status is None and not held_changed and mode is Mode.STICK:
+            # Nothing changed: Drake then keeps the Context as it is (no copy back, no new choice of
+            # witnesses). A sliding foot's sample counts as an update, so that Drake chooses the
+            # witnesses of the patch edges around the moving foot anew.
+            return _DID_NOTHING
         return status
 
 
+def _same_float(a: float, b: float) -> bool:
+    """a and b are the same float (0.0 and -0.0 are not)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+_DID_NOTHING = EventStatus.DidNothing()
 _MODES = tuple(Mode)
 # The guards (docstring), in the order their rules apply when several fire at one instant.
 _END_FORWARD, _END_BACKWARD, _ONSET, _REACH, _TOUCHDOWN = (
