@@ -672,7 +672,8 @@ def mode_at_rest(delta, u_r, p: WalkerParams, mu):
         _broadcast(delta=delta, u_r=u_r, mu=mu)
     s = delta + p.r1 * u_r
     limit = p.r1 * mu * p.z_c
-    if np.ndim(s) == 0 and np.ndim(limit) == 0:
+    # Plain floats (the plant's samples) first: np.ndim on a float costs more than the rest.
+    if (type(s) is float and type(limit) is float) or (np.ndim(s) == 0 and np.ndim(limit) == 0):
         if s < -limit:
             return Mode.SLIP_FORWARD
         return Mode.SLIP_BACKWARD if s > limit else Mode.STICK

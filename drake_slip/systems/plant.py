@@ -338,10 +338,10 @@ class TwoMassLipmPlant(LeafSystem):
     # `state` in turn, so each one composes on the previous one's result.
 
     def _read(self, state) -> tuple[WalkerState, Mode, float]:
-        x = WalkerState._make(state.get_continuous_state().get_vector().CopyToVector().tolist())
-        discrete = state.get_discrete_state()
-        mode = _MODES[int(discrete.get_vector(self._mode).GetAtIndex(0))]
-        return x, mode, discrete.get_vector(self._held_u).GetAtIndex(0)
+        # (get_mutable_discrete_state of the State being written: one pydrake call fewer per value)
+        x = WalkerState._make(state.get_continuous_state().CopyToVector().tolist())
+        mode = _MODES[int(state.get_mutable_discrete_state(self._mode).GetAtIndex(0))]
+        return x, mode, state.get_mutable_discrete_state(self._held_u).GetAtIndex(0)
 
     def _write(self, context, state, x: WalkerState, mode: Mode, records: list, status=None):
         """Write the state, the mode and the new records; returns `status`, or, if the run goes on
