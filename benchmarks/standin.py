@@ -4,12 +4,14 @@
 itself, the limit for any Python LeafSystem implementation of it. The same integrator (RK3),
 accuracy and maximum step; a plant with four continuous states, the contact mode and the held
 ankle input in discrete state, a periodic unrestricted update at the control period that samples
-the controller's two feedthrough outputs, one witness function that fires at the event times of
-the same scenario (from the exact engine, so that Drake localizes as many events over steps of
-the same length) and an unrestricted update per event; a controller whose two outputs come from
-one cached decision, with a memory update at the control period; the three per-step loggers.
-Each callback makes the Context reads the real one needs (the state once, the mode, the held
-input, the inputs) and returns a constant.
+the controller's two feedthrough outputs, an event log in abstract state (Drake copies it for
+each unrestricted update), one witness function that fires at the event times of the same
+scenario (from the exact engine, so that Drake localizes as many events over steps of the same
+length) and an unrestricted update per event; a controller whose two outputs come from one cached
+decision, with a memory update at the control period; the three per-step loggers. Each callback
+makes the Context reads the real one needs (the state once, the mode, the held input, the
+inputs) and returns a constant; the samples change nothing and say so (EventStatus.DidNothing),
+as the real ones do on most ticks.
 
 Not part of the package: it is the floor under benchmarks/bench_realtime.py.
 """
@@ -21,6 +23,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import (
     DiagramBuilder,
     DiscreteStateIndex,
+    EventStatus,
     LeafSystem,
     UnrestrictedUpdateEvent,
     ValueProducer,
@@ -30,7 +33,9 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_slip.diagram import DEFAULT_MAX_STEP, INTEGRATOR
 from drake_slip.exact import run_exact
+from drake_slip.hybrid import EventLog
 
+DID_NOTHING = EventStatus.DidNothing()
 ON_TICK = 1e-9  # [s] an event this close to a control tick is the tick's own (a reset, not a witness)
 
 
@@ -44,6 +49,7 @@ class StandInPlant(LeafSystem):
         self._mode = int(self.DeclareDiscreteState(1))
         self._held = int(self.DeclareDiscreteState(1))
         self._next = int(self.DeclareDiscreteState(1))  # index of the next event time
+        self.DeclareAbstractState(AbstractValue.Make(EventLog()))
         self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
         self._step_in = self.DeclareVectorInputPort("step_command", 2)
         self.DeclareStateOutputPort("state", x)
@@ -77,10 +83,14 @@ class StandInPlant(LeafSystem):
         index.SetAtIndex(0, index.GetAtIndex(0) + 1.0)
 
     def _on_sample(self, context, state):
-        u = self._u_in.Eval(context)[0]
-        self._step_in.Eval(context).tolist()
-        state.get_continuous_state().get_vector().get_value().tolist()
-        state.get_mutable_discrete_state(self._held).SetAtIndex(0, u)
+        if self._u_in.HasValue(context) and self._step_in.HasValue(context):
+            self._u_in.Eval(context)[0]
+            self._step_in.Eval(context).tolist()
+        state.get_continuous_state().CopyToVector().tolist()
+        state.get_mutable_discrete_state(self._mode).GetAtIndex(0)
+        state.get_mutable_discrete_state(self._held).GetAtIndex(0)
+        context.get_time()
+        return DID_NOTHING
 
 
 class StandInController(LeafSystem):
@@ -107,7 +117,8 @@ class StandInController(LeafSystem):
         value.set_value((0.0, (0.0, 0.0), (0.0, 0.0, 0.0, 0.0)))
 
     def _remember(self, context, state):
-        state.get_mutable_discrete_state(self._memory).SetFromVector(self._decision.Eval(context)[2])
+        self._decision.Eval(context)
+        return DID_NOTHING
 
 
 def witness_times(config) -> list[float]:
