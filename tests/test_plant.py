@@ -179,14 +179,14 @@ def test_ports_by_name_size_and_type():
 
 @pytest.mark.parametrize("control_period", (PERIOD, None))
 def test_state_layout_and_default_context(control_period):
-    """4 continuous states, two 1-vector discrete groups (mode, held u_r), one abstract event log;
+    """4 continuous states, one 2-vector discrete group (mode, held u_r), one abstract event log;
     the default context is at rest at the origin, sticking, with no events."""
     dut = TwoMassLipmPlant(control_period=control_period)
     assert dut.num_continuous_states() == 4
-    assert dut.num_discrete_state_groups() == 2
+    assert dut.num_discrete_state_groups() == 1
     assert dut.num_abstract_states() == 1
     context = dut.CreateDefaultContext()
-    assert [context.get_discrete_state(i).size() for i in range(2)] == [1, 1]
+    assert context.get_discrete_state(0).size() == 2
     assert dut.get_state(context) == WalkerState(0.0, 0.0, 0.0, 0.0)
     assert dut.get_mode(context) is Mode.STICK
     assert dut.get_events(context) == ()

@@ -77,9 +77,10 @@ class RecoveryController(LeafSystem):
             ValueProducer(allocate=AbstractValue.Make(None).Clone, calc=self._calc_decision),
             {self.all_input_ports_ticket(), self.discrete_state_ticket(self._memory), self.time_ticket()},
         )
-        self.DeclareVectorOutputPort("ankle_cop_offset", 1, lambda c, out: out.SetAtIndex(0, self.decision(c).u_r))
-        self.DeclareVectorOutputPort("step_command", 2, lambda c, out: out.SetFromVector(self.decision(c).step))
-        self.DeclareVectorOutputPort("region", 1, lambda c, out: out.SetAtIndex(0, self.decision(c).region))
+        decision = self._decision.Eval
+        self.DeclareVectorOutputPort("ankle_cop_offset", 1, lambda c, out: out.SetAtIndex(0, decision(c)[0].u_r))
+        self.DeclareVectorOutputPort("step_command", 2, lambda c, out: out.SetFromVector(decision(c)[0].step))
+        self.DeclareVectorOutputPort("region", 1, lambda c, out: out.SetAtIndex(0, decision(c)[0].region))
         if self.control_period:
             self.DeclarePeriodicUnrestrictedUpdateEvent(self.control_period, 0.0, self._remember)
         else:
@@ -93,7 +94,10 @@ class RecoveryController(LeafSystem):
         # The cached value: (the decision, its memory as the discrete state's floats, or None if
         # that is the stored memory already).
         x = WalkerState._make(self._state_in.Eval(context).tolist())
-        mode = Mode(int(self._mode_in.Eval(context)[0]))
+        value_of_mode = self._mode_in.Eval(context).item()
+        mode = _MODES.get(value_of_mode)
+        if mode is None:
+            mode = Mode(int(value_of_mode))  # (as before: ValueError if it is no Mode)
         stored = context.get_discrete_state(self._memory).get_value().tolist()
         memory = Memory(stored[0] > 0.5, *stored[1:])
         t = context.get_time()
@@ -113,3 +117,4 @@ class RecoveryController(LeafSystem):
 
 
 _DID_NOTHING = EventStatus.DidNothing()
+_MODES = {float(m): m for m in Mode}

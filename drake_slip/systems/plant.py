@@ -55,8 +55,8 @@ class TwoMassLipmPlant(LeafSystem):
         - events
 
     State: continuous [x_c, x_c_dot, x_f, x_f_dot] [m, m/s, m, m/s], absolute positions along
-    the ground (x forward); the contact mode (a Mode value) in a discrete state changed only by
-    events; the held ankle input; and the log of hybrid events (abstract state).
+    the ground (x forward); discrete [the contact mode (a Mode value), changed only by events; the
+    held ankle input u_r [m]]; and the log of hybrid events (abstract state).
 
     Inputs: ``ankle_cop_offset`` u_r = x_f - u [m], the CoP behind the foot point, saturated at
     +-u_max (the applied value is on ``applied_cop_offset``); ``step_command``
@@ -130,8 +130,8 @@ class TwoMassLipmPlant(LeafSystem):
 
         self._x = self.DeclareContinuousState(4)
         # Plain ints: pybind converts a DiscreteStateIndex on every call, in the hot path.
-        self._mode = int(self.DeclareDiscreteState(1))
-        self._held_u = int(self.DeclareDiscreteState(1))
+        # The contact mode and the held ankle input [m] in one discrete state: one read for both.
+        self._contact = int(self.DeclareDiscreteState(2))
         self._log = self.DeclareAbstractState(AbstractValue.Make(EventLog()))
         self._max_event_rate = int(self.DeclareNumericParameter(BasicVector([MAX_EVENT_RATE])))
 
@@ -141,10 +141,19 @@ class TwoMassLipmPlant(LeafSystem):
         self._landing_in = self.DeclareVectorInputPort("step_landing", 1)
 
         self.DeclareStateOutputPort("state", self._x)
-        self.DeclareStateOutputPort("contact_mode", DiscreteStateIndex(self._mode))
+        # Cached on the discrete state: recomputed only when an update changes it (not at every step).
+        contact_ticket = {self.discrete_state_ticket(DiscreteStateIndex(self._contact))}
+        self.DeclareVectorOutputPort(
+            "contact_mode", 1, lambda c, out: out.SetAtIndex(0, c.get_discrete_state(self._contact).GetAtIndex(0)),
+            prerequisites_of_calc=contact_ticket,
+        )  # fmt: skip
         self.DeclareVectorOutputPort("delta", 2, self._calc_delta, prerequisites_of_calc={self.xc_ticket()})
-        if self.control_period:  # the held value itself: no Python call when it is logged
-            self.DeclareStateOutputPort("applied_cop_offset", DiscreteStateIndex(self._held_u))
+        if self.control_period:  # the held value
+            self.DeclareVectorOutputPort(
+                "applied_cop_offset", 1,
+                lambda c, out: out.SetAtIndex(0, c.get_discrete_state(self._contact).GetAtIndex(1)),
+                prerequisites_of_calc=contact_ticket,
+            )  # fmt: skip
         else:
             self.DeclareVectorOutputPort(
                 "applied_cop_offset", 1, self._calc_applied_u, prerequisites_of_calc={self.all_input_ports_ticket()}
@@ -203,7 +212,7 @@ class TwoMassLipmPlant(LeafSystem):
         return WalkerState._make(self._read_x(context))
 
     def _mode_of(self, context) -> Mode:
-        return _MODES[int(context.get_discrete_state(self._mode).GetAtIndex(0))]
+        return _MODES[int(context.get_discrete_state(self._contact).GetAtIndex(0))]
 
     def _commanded_u(self, context) -> float:
         if not self._u_in.HasValue(context):
@@ -212,13 +221,15 @@ class TwoMassLipmPlant(LeafSystem):
 
     def _applied_u(self, context) -> float:
         if self.control_period:
-            return context.get_discrete_state(self._held_u).GetAtIndex(0)
+            return context.get_discrete_state(self._contact).GetAtIndex(1)
         return self._commanded_u(context)
 
     def _step_request(self, context) -> StepRequest | None:
+        """The step_command input; None if it is unconnected or asks for no step."""
         if not self._step_in.HasValue(context):
             return None
-        return StepRequest(*self._step_in.Eval(context).tolist())
+        now, landing_delta = self._step_in.Eval(context).tolist()
+        return StepRequest(now, landing_delta) if now > 0.5 else None
 
     def set_state(
         self,
@@ -251,8 +262,7 @@ class TwoMassLipmPlant(LeafSystem):
         else:
             mode = hybrid.require_consistent_mode(x, Mode.parse(mode), u, self.params, self.terrain)
         context.SetContinuousState(list(x))
-        context.SetDiscreteState(self._mode, [float(mode)])
-        context.SetDiscreteState(self._held_u, [u])
+        context.SetDiscreteState(self._contact, [float(mode), u])
 
     def set_max_event_rate(self, context, max_event_rate: float) -> None:
         """More than `max_event_rate` hybrid events within one simulated second end the run in
@@ -287,23 +297,21 @@ class TwoMassLipmPlant(LeafSystem):
     def DoCalcTimeDerivatives(self, context, derivatives):
         # The hot path: one read each of the state, the mode and the ankle input, then the flow.
         x_c, x_c_dot, x_f, x_f_dot = context.get_continuous_state_vector().get_value().tolist()
-        mode = context.get_discrete_state(self._mode).GetAtIndex(0)
-        if self.control_period:
-            u = context.get_discrete_state(self._held_u).GetAtIndex(0)
-        else:
+        mode, u = context.get_discrete_state(self._contact).get_value().tolist()
+        if not self.control_period:
             u = self._commanded_u(context)
         flow = self._dynamics.flow(x_c_dot, x_f_dot, x_c - x_f, u, mode, self.terrain.mu_at(x_f))
         derivatives.SetFromVector(flow)
 
     def DoGetWitnessFunctions(self, context):
-        mode = context.get_discrete_state(self._mode).GetAtIndex(0)
+        mode = context.get_discrete_state(self._contact).GetAtIndex(0)
         lists = self._witness_lists[mode]
         has_trigger = self._trigger_in.HasValue(context)
         if mode == 0.0 and not has_trigger:  # sticking, no gait: the state does not matter
             return lists[None]
         x_c, _, x_f, _ = self._read_x(context)
         if has_trigger:
-            witnesses = lists[self._trigger_in.Eval(context)[0] - (x_c - x_f) > 0.0]
+            witnesses = lists[self._trigger_in.Eval(context).item() - (x_c - x_f) > 0.0]
         else:
             witnesses = lists[None]
         if mode != 0.0 and self._edges:  # the edges around the sliding foot
@@ -320,13 +328,13 @@ class TwoMassLipmPlant(LeafSystem):
         values = []
         for guard in guards:
             if guard is _ONSET:
-                u = context.get_discrete_state(self._held_u).GetAtIndex(0) if self.control_period else (
+                u = context.get_discrete_state(self._contact).GetAtIndex(1) if self.control_period else (
                     self._commanded_u(context))  # fmt: skip
                 values.append(self._dynamics.cone_margin(delta, u, self.terrain.mu_at(x_f)))
             elif guard is _REACH:
                 values.append(self.max_reach - abs(delta))
             elif guard is _TOUCHDOWN:
-                values.append(self._trigger_in.Eval(context)[0] - delta)
+                values.append(self._trigger_in.Eval(context).item() - delta)
             else:
                 values.append(x_f_dot if guard is _END_FORWARD else -x_f_dot)
         return values
@@ -338,16 +346,16 @@ class TwoMassLipmPlant(LeafSystem):
     # `state` in turn, so each one composes on the previous one's result.
 
     def _read(self, state) -> tuple[WalkerState, Mode, float]:
-        # (get_mutable_discrete_state of the State being written: one pydrake call fewer per value)
+        # (get_mutable_discrete_state of the State being written: one pydrake call fewer)
         x = WalkerState._make(state.get_continuous_state().CopyToVector().tolist())
-        mode = _MODES[int(state.get_mutable_discrete_state(self._mode).GetAtIndex(0))]
-        return x, mode, state.get_mutable_discrete_state(self._held_u).GetAtIndex(0)
+        mode, held = state.get_mutable_discrete_state(self._contact).get_value().tolist()
+        return x, _MODES[int(mode)], held
 
     def _write(self, context, state, x: WalkerState, mode: Mode, records: list, status=None):
         """Write the state, the mode and the new records; returns `status`, or, if the run goes on
         (status None), a termination when the records make it chatter."""
         state.get_mutable_continuous_state().SetFromVector(list(x))
-        state.get_mutable_discrete_state(self._mode).SetAtIndex(0, float(mode))
+        state.get_mutable_discrete_state(self._contact).SetAtIndex(0, float(mode))
         if not records:
             return status
         log = state.get_abstract_state(self._log).get_value().appended(*records)
@@ -428,7 +436,7 @@ class TwoMassLipmPlant(LeafSystem):
             return EventStatus.ReachedTermination(self, f"{DIVERGED}: the state is not finite ({x})")
         held_changed = self.control_period is not None and not _same_float(u, held)
         if held_changed:
-            state.get_mutable_discrete_state(self._held_u).SetAtIndex(0, u)
+            state.get_mutable_discrete_state(self._contact).SetAtIndex(1, u)
         records = []
         x, mode = hybrid.sample(t, x, mode, u, self._step_request(context), self.params, self.terrain,
                                 self.step_model, records)  # fmt: skip
