@@ -1,17 +1,18 @@
 """A stand-in for the walker's Drake diagram: its event structure, with Python callbacks that compute nothing.
 
-`run_standin(config)` measures what the structure of the walker's diagram costs in Python by
-itself, the limit for any Python LeafSystem implementation of it. The same integrator (RK3),
-accuracy and maximum step; a plant with four continuous states, the contact mode and the held
-ankle input in discrete state, a periodic unrestricted update at the control period that samples
-the controller's two feedthrough outputs, an event log in abstract state (Drake copies it for
-each unrestricted update), one witness function that fires at the event times of the same
-scenario (from the exact engine, so that Drake localizes as many events over steps of the same
-length) and an unrestricted update per event; a controller whose two outputs come from one cached
-decision, with a memory update at the control period; the three per-step loggers. Each callback
-makes the Context reads the real one needs (the state once, the mode, the held input, the
-inputs) and returns a constant; the samples change nothing and say so (EventStatus.DidNothing),
-as the real ones do on most ticks.
+`run_standin(config, event_times)` measures what the structure of the walker's diagram costs in
+Python by itself, the limit for any Python LeafSystem implementation of it: the same integrator
+(RK3), accuracy and maximum step; a plant with four continuous states, one discrete state for
+the contact mode and the held ankle input (with output ports cached on it), an event log in
+abstract state (Drake copies it for each unrestricted update), a periodic unrestricted update at
+the control period that samples the controller's two feedthrough outputs, and one witness
+function, reading a third input as the touchdown guard reads the gait's trigger, that fires at
+the event times of the same scenario (from the exact engine, so that Drake localizes as many
+events over steps of the same length), each event an unrestricted update; a controller whose
+two outputs come from one cached decision, with a memory update at the control period; the
+three per-step loggers. Each callback makes the Context reads the real one makes (the state once,
+the mode and held input once, the inputs) and returns a constant; the samples change nothing
+and say so (EventStatus.DidNothing), as the real ones do on most ticks.
 
 Not part of the package: it is the floor under benchmarks/bench_realtime.py.
 """
@@ -29,7 +30,7 @@ from pydrake.systems.framework import (
     ValueProducer,
     WitnessFunctionDirection,
 )
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from drake_slip.diagram import DEFAULT_MAX_STEP, INTEGRATOR
 from drake_slip.exact import run_exact
@@ -46,15 +47,19 @@ class StandInPlant(LeafSystem):
         super().__init__()
         self.event_times = [*sorted(event_times), float("inf")]
         x = self.DeclareContinuousState(4)
-        self._mode = int(self.DeclareDiscreteState(1))
-        self._held = int(self.DeclareDiscreteState(1))
+        self._contact = int(self.DeclareDiscreteState(2))  # [mode, held input]
         self._next = int(self.DeclareDiscreteState(1))  # index of the next event time
         self.DeclareAbstractState(AbstractValue.Make(EventLog()))
         self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
         self._step_in = self.DeclareVectorInputPort("step_command", 2)
+        self._trigger_in = self.DeclareVectorInputPort("step_trigger", 1)
         self.DeclareStateOutputPort("state", x)
-        self.DeclareStateOutputPort("contact_mode", DiscreteStateIndex(self._mode))
-        self.DeclareStateOutputPort("applied_cop_offset", DiscreteStateIndex(self._held))
+        ticket = {self.discrete_state_ticket(DiscreteStateIndex(self._contact))}
+        for i, name in enumerate(("contact_mode", "applied_cop_offset")):
+            self.DeclareVectorOutputPort(
+                name, 1, lambda c, out, i=i: out.SetAtIndex(0, c.get_discrete_state(self._contact).GetAtIndex(i)),
+                prerequisites_of_calc=ticket,
+            )  # fmt: skip
         self._witnesses = [
             self.MakeWitnessFunction(
                 "event", WitnessFunctionDirection.kPositiveThenNonPositive, self._guard,
@@ -65,17 +70,18 @@ class StandInPlant(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         x_c, x_c_dot, x_f, x_f_dot = context.get_continuous_state_vector().get_value().tolist()
-        context.get_discrete_state(self._mode).GetAtIndex(0)
-        context.get_discrete_state(self._held).GetAtIndex(0)
+        context.get_discrete_state(self._contact).get_value().tolist()
         derivatives.SetFromVector((x_c_dot, 0.0, x_f_dot, 0.0))
 
     def DoGetWitnessFunctions(self, context):
-        context.get_discrete_state(self._mode).GetAtIndex(0)
+        context.get_discrete_state(self._contact).GetAtIndex(0)
         return self._witnesses
 
     def _guard(self, context):
         context.get_continuous_state_vector().get_value().tolist()
-        k = int(context.get_discrete_state(self._next).GetAtIndex(0))
+        context.get_discrete_state(self._contact).GetAtIndex(1)
+        self._trigger_in.Eval(context).item()
+        k = int(context.get_discrete_state(self._next).GetAtIndex(0))  # (the real guard reads the time instead)
         return self.event_times[k] - context.get_time()
 
     def _on_event(self, context, event, state):
@@ -87,8 +93,7 @@ class StandInPlant(LeafSystem):
             self._u_in.Eval(context)[0]
             self._step_in.Eval(context).tolist()
         state.get_continuous_state().CopyToVector().tolist()
-        state.get_mutable_discrete_state(self._mode).GetAtIndex(0)
-        state.get_mutable_discrete_state(self._held).GetAtIndex(0)
+        state.get_mutable_discrete_state(self._contact).get_value().tolist()
         context.get_time()
         return DID_NOTHING
 
@@ -137,6 +142,8 @@ def run_standin(config, event_times: list[float]) -> float:
     builder.Connect(plant.GetOutputPort("contact_mode"), controller.GetInputPort("contact_mode"))
     builder.Connect(controller.GetOutputPort("ankle_cop_offset"), plant.GetInputPort("ankle_cop_offset"))
     builder.Connect(controller.GetOutputPort("step_command"), plant.GetInputPort("step_command"))
+    trigger = builder.AddSystem(ConstantVectorSource([1.0]))
+    builder.Connect(trigger.get_output_port(), plant.GetInputPort("step_trigger"))
     for name in ("state", "contact_mode", "applied_cop_offset"):
         LogVectorOutput(plant.GetOutputPort(name), builder)
     simulator = Simulator(builder.Build())
