@@ -295,13 +295,14 @@ class TwoMassLipmPlant(LeafSystem):
         output.SetAtIndex(0, self.terrain.mu_at(self._state(context).x_f))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        # The hot path: one read each of the state, the mode and the ankle input, then the flow.
+        # The hot path: one read each of the state, the mode and the ankle input, then the flow
+        # (a sticking foot's flow does not depend on mu).
         x_c, x_c_dot, x_f, x_f_dot = context.get_continuous_state_vector().get_value().tolist()
         mode, u = context.get_discrete_state(self._contact).get_value().tolist()
         if not self.control_period:
             u = self._commanded_u(context)
-        flow = self._dynamics.flow(x_c_dot, x_f_dot, x_c - x_f, u, mode, self.terrain.mu_at(x_f))
-        derivatives.SetFromVector(flow)
+        mu = self.terrain.mu_at(x_f) if mode else 0.0
+        derivatives.SetFromVector(self._dynamics.flow(x_c_dot, x_f_dot, x_c - x_f, u, mode, mu))
 
     def DoGetWitnessFunctions(self, context):
         mode = context.get_discrete_state(self._contact).GetAtIndex(0)
@@ -323,7 +324,7 @@ class TwoMassLipmPlant(LeafSystem):
 
     def _guard_values(self, context, guards) -> list[float]:
         """The guards' values in `context`, each positive until its event [m, or m/s for slip end]."""
-        x_c, _, x_f, x_f_dot = self._read_x(context)
+        x_c, _, x_f, x_f_dot = context.get_continuous_state_vector().get_value().tolist()
         delta = x_c - x_f
         values = []
         for guard in guards:
