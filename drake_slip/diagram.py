@@ -179,7 +179,7 @@ def make_simulator(
     max_event_rate: float = MAX_EVENT_RATE,
 ) -> Simulator:
     """A Simulator with RK3 at `accuracy` (set on both the integrator and the Context: witness
-    localization needs the latter; DRAKE_NOTES 0.1), whose plant terminates the run, for
+    localization needs the latter; docs/drake.md §0.1), whose plant terminates the run, for
     `run_scenario` to raise a SimulationError, when more than `max_event_rate` hybrid events
     happen within one simulated second (chattering) or the state is no longer finite. The plant
     checks both where it writes its records and at its samples, so the simulator needs no

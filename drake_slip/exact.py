@@ -41,7 +41,7 @@ Timing conventions, chosen to match the Drake diagram:
   the other updates of the instant; a state beyond the reach at a tick without a step (the initial
   state at t = 0) is a fall unless it is ahead of the foot and moving forward, as in the plant.
 - More than `config.max_event_rate` events within one simulated second raise the SimulationError
-  that `run_scenario` raises (diagram.make_simulator's chattering monitor).
+  that `run_scenario` raises (the Drake plant's chattering check).
 
 Speed: a quiescent stretch (no controller action: stable, bang-bang off, u = 0, no step, no
 tracking law; or open loop) provably repeats the same decision at every tick until the next event,
@@ -306,7 +306,7 @@ class _Engine:
     # -- the plant's rules ---------------------------------------------------------------------
 
     def _add_records(self, records: list) -> None:
-        """Keep the records; fail like diagram.make_simulator's monitor on event chattering."""
+        """Keep the records; fail like the Drake plant on event chattering (where it writes its records)."""
         self.records.extend(records)
         self._times.extend(r.t for r in records)
         t = self._times[-1]
@@ -492,7 +492,7 @@ class _Engine:
         (hybrid.leave_reach, as the plant's reach witness and reset checks)."""
         records: list[EventRecord] = []
         self.message = hybrid.leave_reach(t, x, self.mode, self.reach, self.terrain, records, reset=reset)
-        self.records.extend(records)  # the run ends: no chattering check (Drake's monitor does not run either)
+        self.records.extend(records)  # the run ends: no chattering check (the Drake plant's neither)
         self._log(t, x, self.mode, self.u)
         self.t, self.x, self.ended, self.fell = t, x, True, bool(records)
 

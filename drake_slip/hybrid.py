@@ -80,8 +80,9 @@ class EventRecord(NamedTuple):
 class EventLog:
     """An immutable sequence of EventRecords kept in a Context's abstract state.
 
-    Drake deep-copies abstract state at every unrestricted update; this log never changes after
-    it is made, so its deep copy is itself and a control sample costs O(1), not O(events).
+    Drake deep-copies abstract state for every unrestricted update (into the State its handlers
+    write, and back unless they all did nothing); this log never changes after it is made, so its
+    deep copy is itself and a control sample costs O(1), not O(events).
     """
 
     __slots__ = ("records",)
