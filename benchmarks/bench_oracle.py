@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import gc
 import statistics
 import sys
 import time
@@ -65,21 +64,15 @@ def _timed(fn, *args, **kwargs):
 
 
 class _TimedStrategy:
-    """Wraps a HybridStrategy's decide to time every call, with Python's garbage collector paused
-    (a collection of the whole benchmark's heap would be charged to whichever tick it falls in; a
-    controller process keeps its heap small or collects between ticks)."""
+    """Wraps a HybridStrategy's decide to time every call."""
 
     def __init__(self, strategy, times: list):
         self.strategy, self.times = strategy, times
 
     def decide(self, *args):
-        gc.disable()
-        try:
-            t0 = time.perf_counter()
-            out = self.strategy.decide(*args)
-            self.times.append(time.perf_counter() - t0)
-        finally:
-            gc.enable()
+        t0 = time.perf_counter()
+        out = self.strategy.decide(*args)
+        self.times.append(time.perf_counter() - t0)
         return out
 
 

@@ -12,9 +12,8 @@ that verdict round, stop its reaction clock and leave it stepping late or not at
   fall): if the ankle law alone does not fall within `horizon`, it takes no step, and trusts that
   verdict until it expires (Memory.safe_until: no lookahead at all in between); otherwise it steps
   now, at the first landing the lookahead shows to recover: a landing stable with the policy's step
-  margin where one recovers, else the oracle's candidates nearest the foot: LANDINGS of them,
-  PER_TICK a tick (the next ones at the next tick: Memory.next_landing), so the worst tick fits a
-  few milliseconds;
+  margin where one recovers, else the oracle's candidates nearest the foot (at most BUDGET
+  continuations a tick, so the worst tick fits a few milliseconds);
 - if no landing recovers now, it takes the paper's step (policy.recovery_landing) if the paper's
   controller recovers from it (with a second step), or on the last tick before the foreseen fall;
   else it waits (a step may recover later: the slide ending, the foot reaching other ground) and
@@ -41,9 +40,7 @@ from drake_slip.validation import require_positive
 __all__ = ["HORIZON", "HybridStrategy"]
 
 HORIZON = 3.0  # [s] looked ahead from a due tick: a fall that has not come by then is not foreseen
-LANDINGS = 10  # landings tried before it falls back on the paper's step or waits ...
-PER_TICK = 3  # ... this many a tick: with the ankle law's and the paper step's continuations, at most
-#   5 continuations (each ~0.1-1 ms) a tick, so the worst tick fits the 5 ms budget
+BUDGET = 12  # continuations simulated at most per tick (each ~0.1-0.4 ms): the worst tick fits the 5 ms budget
 MAX_WAIT = 0.008  # [s] while no step recovers, it looks again after 1, 2, 4, ... ticks, at most this long
 
 
@@ -86,7 +83,7 @@ class HybridStrategy:
             last == -math.inf or t >= last + policy.min_step_interval - 1e-9  # (-inf + inf is NaN)
         )
         if not due or t < safe_until:
-            return Decision(u, NO_STEP, region, Memory(active, since, last, safe_until, memory.next_landing))
+            return Decision(u, NO_STEP, region, Memory(active, since, last, safe_until))
         self.lookaheads += 1
         end = t + self.horizon
         snap = Snapshot(round(t / self.h), t, x, mode, u, memory, u, law.memory)
@@ -94,15 +91,10 @@ class HybridStrategy:
         if until > t:
             return Decision(u, NO_STEP, region, Memory(active, since, last, until))
         fall = self.look.fall_time
-        # The landings to try, PER_TICK of them a tick: the next ones at the next tick if these fail.
-        first = int(memory.next_landing)
-        landings = self._landings(snap)[:LANDINGS]
-        for landing in landings[first : first + PER_TICK]:
+        for landing in self._landings(snap)[: BUDGET - 2]:  # the law's, these and the paper step's
             until = self.look.step_future(snap, landing, end)
             if until > t:
                 return Decision(u, StepRequest(1.0, landing), region, Memory(active, since, t, until))
-        if first + PER_TICK < len(landings) and fall > t + 2.0 * self.h:
-            return Decision(u, NO_STEP, region, Memory(active, since, last, t + 0.5 * self.h, first + PER_TICK))
         # No single step recovers now. The paper's step, if the paper's controller (a second step
         # after min_step_interval) recovers from it, or if this is the last tick before the fall;
         # else wait: a step may recover later (the slide ending, the foot reaching other ground).
