@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import statistics
 import sys
 import time
@@ -64,15 +65,21 @@ def _timed(fn, *args, **kwargs):
 
 
 class _TimedStrategy:
-    """Wraps a HybridStrategy's decide to time every call."""
+    """Wraps a HybridStrategy's decide to time every call, with Python's garbage collector paused
+    (a collection of the whole benchmark's heap would be charged to whichever tick it falls in; a
+    controller process keeps its heap small or collects between ticks)."""
 
     def __init__(self, strategy, times: list):
         self.strategy, self.times = strategy, times
 
     def decide(self, *args):
-        t0 = time.perf_counter()
-        out = self.strategy.decide(*args)
-        self.times.append(time.perf_counter() - t0)
+        gc.disable()
+        try:
+            t0 = time.perf_counter()
+            out = self.strategy.decide(*args)
+            self.times.append(time.perf_counter() - t0)
+        finally:
+            gc.enable()
         return out
 
 

@@ -201,28 +201,36 @@ def flow_state(x: WalkerState, mode: Mode, u: float, mu: float, tau: float, p) -
 
 
 def _crossing(g, dg, level: float, a: float, b: float, far_above: bool) -> float:
-    """The first time in (a, b] on the far side of g = level, to adjacent floats: the far side is
-    g >= level (far_above) or g < level, false at a and true at b, and g crosses once in between.
+    """The first time in (a, b] on the far side of g = level: the far side is g >= level
+    (far_above) or g < level, false at a and true at b, and g crosses once in between.
 
-    Newton steps on g (dg its derivative), kept inside the bracket (a bisection step whenever a
-    Newton step would leave it or stall), so every evaluation shrinks the bracket and the loop ends
-    with adjacent floats in a few evaluations; where rounding makes g's sign flicker over a few
-    ulps near the root, any of those floats may come out (plain bisection may pick another)."""
-    x = 0.5 * (a + b)
+    Newton steps on g (dg its derivative) from the near end, kept inside the bracket (a bisection
+    step whenever a Newton step would leave it), so every evaluation shrinks the bracket; it ends
+    on the far side once Newton has converged there (the root within rounding of it), else with
+    adjacent floats. Where rounding makes g's sign flicker over a few ulps near the root, any of
+    those floats may come out (plain bisection may pick another)."""
+    # Start with a Newton step from the near end: far from the root these functions grow like
+    # exponentials, and a step from the far end (or the middle) would crawl back.
+    ga, slope = g(a) - level, dg(a)
+    x = a - ga / slope if slope != 0.0 else 0.5 * (a + b)
     for _ in range(400):
         if not a < x < b:
             x = 0.5 * (a + b)
             if not a < x < b:
                 break
         gx = g(x) - level
-        if (gx >= 0.0) if far_above else (gx < 0.0):
+        far = (gx >= 0.0) if far_above else (gx < 0.0)
+        if far:
             b = x
         else:
             a = x
         slope = dg(x)
         step = x - gx / slope if slope != 0.0 else x
-        # A Newton step near the root lands within an ulp of x: bisect then, to close the bracket.
-        x = step if a < step < b and step != x else 0.5 * (a + b)
+        if abs(step - x) <= 4.0 * math.ulp(x):
+            if far:  # converged on the far side: the root is within rounding of x
+                break
+            step = x + 8.0 * math.ulp(x) if b > x else x - 8.0 * math.ulp(x)
+        x = step if a < step < b else 0.5 * (a + b)
     return b
 
 
