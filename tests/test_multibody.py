@@ -307,7 +307,7 @@ def test_standing_sweep_cases_agree_with_the_lipm():
     rows = standing_sweep(cases)
     for row in rows:
         _assert_agrees(row)
-    assert {r["outcome_lipm"] for r in rows} == {"fell-backward", "fell-forward", "standing"}
+    assert {r["outcome_lipm"] for r in rows} == {"fell-backward", "forward-progress", "standing"}
     assert summarize(rows)["agree"] == len(cases)
     assert len(sweep_grid()) == 200
 

@@ -19,7 +19,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from drake_slip.errors import SimulationError
-from drake_slip.hybrid import WalkerState
+from drake_slip.hybrid import EventKind, EventRecord, WalkerState, leave_reach
 from drake_slip.multibody.adapter import LipmStateAdapter, ModeThresholds
 from drake_slip.multibody.events import interpolate_state, slip_records
 from drake_slip.multibody.height_and_ankle import HeightAndAnkleController, HeightGains
@@ -190,9 +190,10 @@ def run_multibody(
     The config must have no gait and, in closed loop, a policy with steps disabled. The result
     is built like the LIPM's (`result.result_from_records`): the slip events are the slides of
     the logged foot motion (`events.slip_records` at the contact model's sliding speed), the
-    logs are the LIPM's plus 'body_height' and 'foot_pitch', and the outcome is "fell" when the
-    run ended by the monitor (a fall or a tipped foot); a fall's time and state are where |delta|
-    reached config.max_reach, interpolated in the log.
+    logs are the LIPM's plus 'body_height' and 'foot_pitch'. A run the monitor ended is judged by
+    the LIPM's reach rule (`end_of_run`): the CoM leaving the leg's reach behind the foot is a fall
+    (a FALL record where |delta| reached config.max_reach, interpolated in the log), ahead of it
+    moving forward forward progress; a tipped foot is a fall.
     """
     if not isinstance(config, ScenarioConfig):
         raise ValueError(f"config must be a ScenarioConfig, got {type(config).__name__}")
@@ -215,19 +216,30 @@ def run_multibody(
     start_leapfrog(simulator, walker)
     simulator.Initialize()
     status = simulator.AdvanceTo(config.duration)
-    fell = status.reason() == status.ReturnReason.kReachedTerminationCondition
+    ended = status.reason() == status.ReturnReason.kReachedTerminationCondition
     logs = lipm_logs(handles, context)
     times, states = logs["state"]
     records = slip_records(times, states, contact.sliding_speed, config.terrain, reversal_gap=2.0 * contact.time_step)
     if not np.isfinite(states[:, -1]).all():
         raise SimulationError(f"scenario {config.name}: the multibody simulation diverged (non-finite state)")
     t_end, end = context.get_time(), WalkerState(*(float(v) for v in states[:, -1]))
-    if fell:
-        t_end, end = _reach_crossing(times, states, config.max_reach, t_end, end)
-    final_mode = handles.adapter.estimate(handles.adapter.GetMyContextFromRoot(context))
-    return result_from_records(
-        config, records, logs, end, final_mode, t_end, fell=fell, message=status.message() if fell else "",
-    )  # fmt: skip
+    message = ""
+    if ended:
+        final_mode = handles.adapter.estimate(handles.adapter.GetMyContextFromRoot(context))
+        t_end, end, message = end_of_run(records, times, states, config, final_mode, t_end, end, status.message())
+    return result_from_records(config, records, logs, end, t_end, message=message)
+
+
+def end_of_run(records: list, times, states, config, mode, t_end: float, end: WalkerState, message: str):
+    """(t_end [s], end state, termination message) of a run the monitor ended, with its FALL record
+    appended to `records` as the LIPM's rule says (hybrid.leave_reach): where |delta| first reached
+    config.max_reach, interpolated in the log, a fall behind the foot and forward progress ahead of
+    it moving forward; a tipped foot is a fall where the monitor stopped."""
+    t, x = _reach_crossing(times, states, config.max_reach, t_end, end)
+    if abs(x.delta) >= config.max_reach * (1.0 - 1e-9):
+        return t, x, leave_reach(t, x, mode, config.max_reach, config.terrain, records, reset=False)
+    records.append(EventRecord(t_end, EventKind.FALL, end, mode, end, mode, config.terrain.mu_at(end.x_f)))
+    return t_end, end, message
 
 
 def _reach_crossing(times, states, max_reach: float, t_end: float, end: WalkerState):

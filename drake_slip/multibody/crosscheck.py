@@ -6,9 +6,10 @@ of the paper-example, stable-slip and ankle-only scenarios at their slip), on un
 friction mu, under either a constant CoP offset u_r (open loop) or the RecoveryController with
 steps disabled. `compare_case` runs it in the LIPM (the exact engine, `exact.run_exact`) and in
 the multibody walker (`builder.run_multibody`) and compares, slide by slide, the onset and end
-times and the slide distances, and the outcome: where the walker falls (backward: the slip won;
-forward: the CoM passed over the foot, the paper's C_s, and a walker would take its next step)
-or that it still stands at the end. `standing_sweep` does this over a grid of mu and u_r.
+times and the slide distances, and the outcome: the walker falls (the CoM leaves the leg's reach
+behind the foot: the slip won), makes forward progress (it leaves the reach ahead of the foot,
+moving forward: it passed over the foot, the paper's C_s, and its next step would catch it) or
+still stands at the end. `standing_sweep` does this over a grid of mu and u_r.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from drake_slip.exact import run_exact
+from drake_slip.hybrid import PROGRESS
 from drake_slip.labels import Mode
 from drake_slip.multibody.builder import run_multibody
 from drake_slip.params import Terrain, WalkerParams
@@ -31,7 +33,7 @@ ONSET_TOLERANCE = 5e-3  # [s] slip-onset (and slip-end) times agree within this 
 DISTANCE_TOLERANCE = 0.05  # [-] slide distances agree within this fraction (issue 14)
 NEGLIGIBLE_SLIDE = 1e-4  # [m] a shorter slide is the foot at the friction cone's edge, not compared (see
 #   compare_results)
-OUTCOMES = ("fell-backward", "fell-forward", "standing")
+OUTCOMES = ("fell-backward", "fell-forward", "forward-progress", "standing")
 
 
 def standing_config(
@@ -89,16 +91,21 @@ def slides_of(result) -> list[SlideSummary]:
         elif kind == "fall" and start is not None:
             out.append(SlideSummary(start[0], t, start[1], x_f - start[2], True))
             start = None
-    if start is not None:
-        out.append(SlideSummary(start[0], float(times[-1]), start[1], float(states[2, -1]) - start[2], True))
+    if start is not None:  # cut by the end of the run: where it ended (interpolated), not the last sample
+        t_end = min(float(result.summary["duration"]), float(times[-1]))
+        out.append(SlideSummary(start[0], t_end, start[1], float(np.interp(t_end, times, states[2])) - start[2], True))
     return out
 
 
 def outcome_of(result) -> tuple[str, float]:
-    """('fell-backward' | 'fell-forward' | 'standing', the time it fell or the run ended [s])."""
+    """('fell-backward' | 'fell-forward' | 'forward-progress' | 'standing', the time it fell or the
+    run ended [s]): a fall record, else the run ended by the CoM leaving the reach ahead of the
+    foot, moving forward (hybrid.leave_reach: the next step would catch it), else still standing."""
     falls = result.events_of("fall")
     if falls:
         return ("fell-backward" if falls[0]["delta"] < 0 else "fell-forward"), falls[0]["t"]
+    if result.termination.startswith(PROGRESS):
+        return "forward-progress", result.summary["duration"]
     return "standing", result.summary["duration"]
 
 
