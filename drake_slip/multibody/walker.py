@@ -162,6 +162,30 @@ def add_walker_plant(
             f"contact.foot_length must be > 2 u_max = {2 * params.u_max} m (the CoP must stay on the sole), "
             f"got {contact.foot_length}"
         )
+    plant, scene_graph = add_plant(builder, params, contact)
+
+    foot = plant.AddRigidBody("foot", SpatialInertia.SolidBoxWithMass(params.m2, contact.foot_length, 0.1, 0.02))
+    slider = plant.AddRigidBody("slider", SpatialInertia.Zero())
+    body = plant.AddRigidBody("body", SpatialInertia(params.m1, np.zeros(3), UnitInertia(0.0, 0.0, 0.0)))
+
+    world_plane = sagittal_frame(plant, "sagittal_plane", plant.world_frame())
+    foot_plane = sagittal_frame(plant, "foot_plane", foot.body_frame())
+    foot_joint = plant.AddJoint(PlanarJoint("foot_planar", world_plane, foot_plane))
+    leg_x = plant.AddJoint(PrismaticJoint("leg_x", foot.body_frame(), slider.body_frame(), [1.0, 0.0, 0.0]))
+    leg_z = plant.AddJoint(PrismaticJoint("leg_z", slider.body_frame(), body.body_frame(), [0.0, 0.0, 1.0]))
+    plant.AddJointActuator("leg_x", leg_x)
+    plant.AddJointActuator("leg_z", leg_z)
+
+    add_sole(plant, foot, contact)
+    plant.RegisterVisualGeometry(body, RigidTransform(), Sphere(0.06), "body_visual", [0.8, 0.3, 0.2, 1.0])
+    ground = add_ground(plant, terrain, contact)
+    plant.Finalize()
+    return WalkerPlant(plant, scene_graph, params, terrain, contact, foot, body, foot_joint, leg_x, leg_z, ground)
+
+
+def add_plant(builder, params: WalkerParams, contact: ContactSettings):
+    """A discrete MultibodyPlant named "multibody_plant" (with its SceneGraph) in `builder`, with the
+    contact model of `contact` (see the module docstring) and gravity params.g; not finalized."""
     config = MultibodyPlantConfig(
         time_step=contact.time_step,
         contact_model="point",
@@ -172,22 +196,21 @@ def add_walker_plant(
     plant, scene_graph = AddMultibodyPlant(config, builder)
     plant.set_name("multibody_plant")
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -params.g])
+    return plant, scene_graph
 
-    foot = plant.AddRigidBody("foot", SpatialInertia.SolidBoxWithMass(params.m2, contact.foot_length, 0.1, 0.02))
-    slider = plant.AddRigidBody("slider", SpatialInertia.Zero())
-    body = plant.AddRigidBody("body", SpatialInertia(params.m1, np.zeros(3), UnitInertia(0.0, 0.0, 0.0)))
 
-    # PlanarJoint moves in its frame's x-y plane: turn that plane into the world's x-z plane
-    # (frame y = world z; its rotation axis, frame z, is world -y).
-    to_sagittal = RigidTransform(RotationMatrix.MakeXRotation(math.pi / 2))
-    world_plane = plant.AddFrame(FixedOffsetFrame("sagittal_plane", plant.world_frame(), to_sagittal))
-    foot_plane = plant.AddFrame(FixedOffsetFrame("foot_plane", foot.body_frame(), to_sagittal))
-    foot_joint = plant.AddJoint(PlanarJoint("foot_planar", world_plane, foot_plane))
-    leg_x = plant.AddJoint(PrismaticJoint("leg_x", foot.body_frame(), slider.body_frame(), [1.0, 0.0, 0.0]))
-    leg_z = plant.AddJoint(PrismaticJoint("leg_z", slider.body_frame(), body.body_frame(), [0.0, 0.0, 1.0]))
-    plant.AddJointActuator("leg_x", leg_x)
-    plant.AddJointActuator("leg_z", leg_z)
+def sagittal_frame(plant, name: str, parent, y: float = 0.0):
+    """A frame on `parent` at `y` [m] across the plane whose x-y plane is the world's x-z plane
+    (frame y = world z; its z axis, a PlanarJoint's rotation axis, is world -y): the plane a
+    PlanarJoint moves in."""
+    to_sagittal = RigidTransform(RotationMatrix.MakeXRotation(math.pi / 2), [0.0, y, 0.0])
+    return plant.AddFrame(FixedOffsetFrame(name, parent, to_sagittal))
 
+
+def add_sole(plant, foot, contact: ContactSettings) -> None:
+    """Register the foot's sole on `plant`: the heel and toe contact spheres, their lowest points at
+    the foot frame's origin height (the ankle), `contact.foot_length` apart, and a flat visual sole."""
+    half = 0.5 * contact.foot_length
     sole = CoulombFriction(contact.sole_friction, contact.sole_friction)
     for name, x in (("heel", -half), ("toe", half)):
         props = ProximityProperties()
@@ -199,7 +222,11 @@ def add_walker_plant(
     plant.RegisterVisualGeometry(foot, RigidTransform([0.0, 0.0, 0.5 * contact.sole_radius]),
                                  Box(contact.foot_length, 0.06, contact.sole_radius), "sole_visual",
                                  [0.2, 0.2, 0.2, 1.0])  # fmt: skip
-    plant.RegisterVisualGeometry(body, RigidTransform(), Sphere(0.06), "body_visual", [0.8, 0.3, 0.2, 1.0])
+
+
+def add_ground(plant, terrain: Terrain, contact: ContactSettings) -> tuple:
+    """Register one ground box per friction zone of `terrain` on the world body of `plant` (tops at
+    z = 0, `zone_friction` so the pair's coefficient is the zone's); their GeometryIds in order."""
     ground = []
     for i, (x0, x1, mu) in enumerate(_finite_zones(terrain)):
         props = ProximityProperties()
@@ -214,9 +241,7 @@ def add_walker_plant(
         ground.append(plant.RegisterCollisionGeometry(plant.world_body(), where, box, f"ground_{i}", props))
         shade = 0.35 + 0.5 * min(mu, 1.0)
         plant.RegisterVisualGeometry(plant.world_body(), where, box, f"ground_{i}_visual", [0.3, 0.4, shade, 1.0])
-    plant.Finalize()
-    return WalkerPlant(plant, scene_graph, params, terrain, contact, foot, body, foot_joint, leg_x, leg_z,
-                       tuple(ground))  # fmt: skip
+    return tuple(ground)
 
 
 def _finite_zones(terrain: Terrain):
