@@ -120,6 +120,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="drake",
         help="drake: the Drake diagram; exact: the closed-form hybrid engine (its replay is drawn from the logs)",
     )
+    sim.add_argument(
+        "--model",
+        choices=("lipm", "multibody"),
+        default="lipm",
+        help="lipm: the paper's two-mass LIPM; multibody: the rigid-body biped in Drake's MultibodyPlant (its foot "
+        "slips under Drake's contact, its steps are a swing foot set down)",
+    )
     sim.add_argument("--duration", type=_finite, default=None, help="simulated time [s] (default: the scenario's)")
     sim.add_argument(
         "--step-model",
@@ -425,7 +432,18 @@ def _simulate(args) -> int:
     if args.json_file and Path(args.json_file).resolve() != result_json.resolve():
         json_files.append(Path(args.json_file))
     check_writable([replay, *figures, *json_files], force=args.force)
-    if args.engine == "exact":
+    if args.model == "multibody":
+        if args.engine == "exact":
+            raise UsageError("--model multibody needs --engine drake (the exact engine is the LIPM's closed form)")
+        from drake_slip.multibody.biped_builder import run_biped
+
+        meshcat = make_local_meshcat(port=args.port, quiet=not args.meshcat)
+        if args.meshcat:
+            print(f"Meshcat (live): {meshcat.web_url()}", flush=True)
+        result = run_biped(config, meshcat=meshcat, realtime_rate=args.realtime_rate if args.meshcat else 0.0)
+        atomic_write_text(replay, meshcat.StaticHtml())
+        written = [replay]
+    elif args.engine == "exact":
         if args.meshcat:
             raise UsageError("--meshcat needs --engine drake (the exact engine runs no Drake diagram to show live)")
         from drake_slip.exact import run_exact

@@ -3,7 +3,10 @@ cross-check against the LIPM."""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import importlib.util
+import json
 import math
 import subprocess
 import sys
@@ -19,7 +22,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_slip.exact import run_exact
 from drake_slip.hybrid import WalkerState
-from drake_slip.labels import Mode
+from drake_slip.labels import Mode, Region
 from drake_slip.multibody import (
     ContactSettings,
     HeightAndAnkleController,
@@ -30,6 +33,8 @@ from drake_slip.multibody import (
     run_multibody,
 )
 from drake_slip.multibody.adapter import estimate_mode
+from drake_slip.multibody.biped import set_biped_state
+from drake_slip.multibody.biped_builder import LOGGED, SWING_LEG, build_biped_walker, run_biped
 from drake_slip.multibody.crosscheck import (
     DISTANCE_TOLERANCE,
     HEEL_STRIKE,
@@ -42,10 +47,12 @@ from drake_slip.multibody.crosscheck import (
     sweep_grid,
 )
 from drake_slip.multibody.events import slides, slip_records
+from drake_slip.multibody.stance import StanceAdapter
+from drake_slip.multibody.swing import RECOVERY, SwingSettings, evaluate, quintic, vertical_reference
 from drake_slip.multibody.walker import coordinates, leapfrog_velocities, lipm_states, set_lipm_state, zone_friction
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import RecoveryPolicy
-from drake_slip.scenarios import SCENARIOS, run_scenario, scenario
+from drake_slip.scenarios import DIAGRAM_CONFIGURATIONS, SCENARIOS, run_scenario, scenario
 from drake_slip.walking import GaitSpec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -391,3 +398,191 @@ def test_benchmark_prints_its_table():
     assert done.returncode == 0, done.stderr
     for name in ("multibody walker", "LIPM diagram", "LIPM / multibody"):
         assert name in done.stdout, done.stdout
+
+
+# -- Stage two: two feet, physical steps --------------------------------------------------------------
+
+LANDING_TOLERANCE = 1.5e-3  # [m] a swing foot lands this close to where its plan put it (delta+ = landing_delta)
+TOUCHDOWN_TOLERANCE = 2e-3  # [s] ... and within this of the planned touchdown (one plant step and the descent)
+
+
+@functools.cache
+def _biped(name: str, duration: float, **overrides):
+    """run_biped of a named scenario (cached: several tests read the same runs)."""
+    return run_biped(scenario(name, duration=duration, **overrides))
+
+
+def _policy(name: str, **changes) -> RecoveryPolicy:
+    return dataclasses.replace(SCENARIOS[name].policy, **changes)
+
+
+def test_biped_has_two_feet_and_massless_legs_wired_by_port_name():
+    """The biped is a body and two feet, each on its own joints to the world (8 coordinates, no joint
+    actuators: the legs are the generalized forces of the stance leg and the swing foot, added),
+    wired with the StanceAdapter and the unchanged RecoveryController; the adapter's ports are the
+    LIPM plant's."""
+    diagram, dut = build_biped_walker(terrain=Terrain(mu=0.8, patches=((1.0, 1.5, 0.1),)), gait=GaitSpec())
+    plant = dut.biped.plant
+    assert plant.num_positions() == plant.num_velocities() == 8 and plant.num_actuators() == 0
+    assert [f.name() for f in dut.biped.feet] == ["foot_0", "foot_1"] and len(dut.biped.ground) == 3
+    names = {diagram.GetSystems()[i].get_name() for i in range(len(diagram.GetSystems()))}
+    assert {"multibody_plant", "adapter", "stance_leg", "swing", "legs", "controller"} <= names
+    assert dut.adapter.GetOutputPort("state").size() == 4 and dut.adapter.GetOutputPort("contact_mode").size() == 1
+    assert dut.swing.GetOutputPort("generalized_force").size() == dut.stance_leg.GetOutputPort(
+        "generalized_force").size() == 8  # fmt: skip
+    assert set(dut.loggers) == set(LOGGED)
+    _, open_loop = build_biped_walker(constant_ankle=0.01)
+    assert open_loop.controller is None
+
+
+def test_swing_trajectories_meet_their_boundary_conditions():
+    """The quintic meets position, velocity and acceleration at both ends; the vertical reference
+    rises from the lift-off height to the clearance, reaches the ground at t_land moving down at
+    touchdown_speed and goes on down after it."""
+    c = quintic((0.1, 0.5, -2.0), (0.7, 0.2, 1.0), 0.3)
+    np.testing.assert_allclose(evaluate(c, 0.0), (0.1, 0.5, -2.0), atol=1e-12)
+    np.testing.assert_allclose(evaluate(c, 0.3), (0.7, 0.2, 1.0), atol=1e-9)
+    s = SwingSettings()
+    assert vertical_reference(0.0, 0.0, 0.005, 1.0, s)[0] == pytest.approx(0.005)
+    assert vertical_reference(0.5, 0.0, 0.0, 1.0, s) == pytest.approx((s.clearance, 0.0, 0.0))
+    z, z_dot, _ = vertical_reference(1.0, 0.0, 0.0, 1.0, s)
+    assert z == pytest.approx(0.0, abs=1e-12) and z_dot == pytest.approx(-s.touchdown_speed)
+    assert vertical_reference(1.01, 0.0, 0.0, 1.0, s)[0] == pytest.approx(-0.01 * s.touchdown_speed)
+    assert s.recovery_duration(0.01) == s.min_duration and s.recovery_duration(0.8) == pytest.approx(0.375)
+
+
+@pytest.mark.parametrize(("mu", "u_r"), [(0.15, 0.02), (0.221, -0.0278)])
+def test_standing_biped_slides_as_the_lipm(mu, u_r):
+    """Standing on one foot, the other hovering, the biped (legs as forces on Cartesian bodies: the
+    mechanics of stage one's leg joints) slides as the LIPM does: the same outcome and slides, onsets
+    within 2.5 ms and distances within 0.3 % (1.5 s; (0.221, -0.028) is stage one's one disagreement,
+    6.2 ms there: the separate bodies regularize the friction on their own, not with the body)."""
+    config = standing_config(mu, u_r)
+    row = compare_results(run_exact(config), run_biped(config))
+    _assert_agrees(row)
+    assert row["max_onset_difference"] <= 2.5e-3 and row["max_distance_difference"] <= 3e-3
+
+
+def test_heel_strikes_are_physical_and_land_where_the_gait_says():
+    """Walking on grippy ground: each heel strike is the swing foot touching down (the stance passes
+    to it, from the contact forces) within 3 ms of the LIPM's heel strike (the first exactly: the
+    plan puts the sole on the ground at the plant step of the predicted heel strike; then the biped
+    walks 0.2 % slower: the new stance foot sinks under the load and the body with it), at delta+
+    within 2 mm of the LIPM's, at rest; nothing slides and the body stays within 1 mm of z_c above
+    the ankle."""
+    result, lipm = _biped("walking", 1.3), run_exact(scenario("walking", duration=1.3))
+    strikes, lipm_strikes = result.events_of("heel_strike"), lipm.events_of("heel_strike")
+    assert len(strikes) == len(lipm_strikes) == 2 and result.outcome == "walking"
+    for a, b in zip(strikes, lipm_strikes, strict=True):
+        assert abs(a["t"] - b["t"]) <= 3e-3 and abs(a["after"]["delta"] - b["after"]["delta"]) <= 2e-3
+        assert a["after"]["mode"] == "stick"
+    assert not result.events_of("slip_onset") and not result.events_of("slip_end")
+    stance = result.logs["stance_foot"][1][0]
+    assert list(stance[np.r_[True, np.diff(stance) != 0]]) == [0, 1, 0]  # it alternates feet
+    assert np.abs(result.logs["body_height"][1] - P.z_c).max() < 1e-3
+
+
+def test_recovery_step_lands_where_and_when_its_plan_says():
+    """Standing on mu = 0.1 with the CoM behind the foot: the controller's step_command makes the
+    hovering swing foot land, within TOUCHDOWN_TOLERANCE of its planned touchdown and with delta+
+    within LANDING_TOLERANCE of the commanded landing_delta; the event is at the first plant state
+    in which Drake reports that foot in contact."""
+    result = run_biped(dataclasses.replace(DIAGRAM_CONFIGURATIONS["standing_slip"], duration=0.3))
+    (step,) = result.events_of("recovery_step")
+    t, plan = result.logs["swing_plan"]
+    kind, t_land, _, landing_delta = plan[:, np.searchsorted(t, step["t"])]
+    assert kind == RECOVERY and abs(step["t"] - t_land) <= TOUCHDOWN_TOLERANCE
+    assert abs(step["after"]["delta"] - landing_delta) <= LANDING_TOLERANCE
+    commanded = t[np.argmax(plan[0] == RECOVERY)] - result.config.control_period  # logged a sample later
+    assert step["t"] - commanded >= SwingSettings().min_duration - 1e-9  # it swung
+    t_n, normal = result.logs["foot_normal_forces"]  # the adapter's reading of the state a sample before
+    new_foot = int(result.logs["stance_foot"][1][0, -1])
+    first = t_n[np.argmax(normal[new_foot] > 0.0)] - result.config.control_period
+    assert step["t"] == pytest.approx(first, abs=1e-9)
+
+
+def test_paper_example_recovers_with_a_physical_step():
+    """paper-example on the biped: the heel strike onto the patch slips, the controller's recovery step
+    is a swing that lands after the slip onset by at least the shortest swing, on the other foot
+    (sliding, as the paper's step model says), and the walker recovers: at 2 s it stands on a foot,
+    stable, its CoM ahead of the foot and moving forward; with recovery steps disabled it falls."""
+    result = _biped("paper-example", 2.0)
+    assert result.outcome == "recovered" and not result.events_of("fall")
+    onset, step = result.events_of("slip_onset")[0], result.events_of("recovery_step")[0]
+    assert step["t"] - onset["t"] >= SwingSettings().min_duration
+    assert step["after"]["x_f"] != step["x_f"] and step["after"]["mode"] == step["mode"] == "slip-forward"
+    _, x = result.logs["state"]
+    assert x[1, -1] > 0.3 and x[0, -1] > x[2, -1] and result.logs["region"][1][0, -1] == int(Region.STABLE)
+    fell = _biped("no-recovery-step", 2.0)
+    assert fell.outcome == "fell" and not fell.events_of("recovery_step")
+
+
+def test_hybrid_policy_closes_the_loop_on_the_biped():
+    """RecoveryController(strategy="hybrid"), with the gait and the reach, drives the biped's swing
+    foot on paper-example's slip (at_rest steps): it steps, and the walker recovers."""
+    result = run_biped(scenario("paper-example", duration=1.7, step_model="at_rest",
+                                policy=_policy("paper-example", strategy="hybrid")))  # fmt: skip
+    assert result.outcome == "recovered" and result.events_of("recovery_step")
+
+
+def test_biped_result_json_has_the_lipm_schema():
+    """run_biped's result has the LIPM run's JSON schema: the same keys, the same keys per event,
+    finite numbers (allow_nan=False), the events in time order."""
+    result, lipm = _biped("paper-example", 2.0), run_exact(scenario("paper-example", duration=2.0))
+    a, b = json.loads(result.to_json()), json.loads(lipm.to_json())
+    assert a.keys() == b.keys() and a["summary"].keys() == b["summary"].keys()
+    assert {tuple(e) for e in a["events"]} == {tuple(e) for e in b["events"]}
+    assert {tuple(e["after"]) for e in a["events"]} == {tuple(e["after"]) for e in b["events"]}
+    times = [e["t"] for e in a["events"]]
+    assert times == sorted(times)
+
+
+def test_cli_simulate_model_multibody_writes_the_result_json(tmp_path, capsys):
+    """drake-slip simulate --model multibody writes result.json (the LIPM's schema, the multibody's
+    events), the replay and the figures; --engine exact with it is refused in one line, exit 2."""
+    from drake_slip.cli import main
+
+    out = tmp_path / "run"
+    assert main(["simulate", "--model", "multibody", "--scenario", "walking", "--duration", "0.65",
+                 "--out", str(out)]) == 0  # fmt: skip
+    data = json.loads((out / "result.json").read_text())
+    assert data.keys() == json.loads(run_exact(scenario("walking", duration=0.65)).to_json()).keys()
+    assert data["scenario"] == "walking" and data["outcome"] == "walking"
+    assert [e["kind"] for e in data["events"]] == ["heel_strike"] and data["events"][0]["t"] == pytest.approx(0.6)
+    assert (out / "replay.html").stat().st_size > 0 and (out / "phase_plane.png").exists()
+    capsys.readouterr()
+    assert main(["simulate", "--model", "multibody", "--engine", "exact", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("drake-slip: error:") and "--model multibody" in err[0]
+
+
+def test_biped_meshcat_shows_drakes_visualizers_beside_the_phase_plane():
+    """With a localhost Meshcat: Drake's MeshcatVisualizer (the body and both feet), its
+    ContactVisualizer, the project's phase plane and the drawn swing leg."""
+    from drake_slip.systems.visualizer import make_local_meshcat
+
+    meshcat = make_local_meshcat()
+    result = run_biped(scenario("walking", duration=0.1), meshcat=meshcat)
+    assert result.outcome == "walking"
+    for path in ("/drake/visualizer/body", "/drake/visualizer/foot_0", "/drake/visualizer/foot_1",
+                 "/drake/contact_forces", "/drake_slip/phase", SWING_LEG):  # fmt: skip
+        assert meshcat.HasPath(path), path
+
+
+def test_bad_biped_input_is_refused():
+    """Refused with a ValueError naming the field: inconsistent swing settings, a stance foot that is
+    not 0 or 1, a config that is not a ScenarioConfig or has continuous control, a negative touchdown force."""
+    with pytest.raises(ValueError, match="min_duration"):
+        SwingSettings(min_duration=0.01)
+    with pytest.raises(ValueError, match="clearance"):
+        SwingSettings(clearance=-0.01)
+    diagram, dut = build_biped_walker()
+    context = dut.biped.plant.GetMyMutableContextFromRoot(diagram.CreateDefaultContext())
+    with pytest.raises(ValueError, match="stance"):
+        set_biped_state(dut.biped, context, WalkerState(0.0, 0.0, 0.0, 0.0), stance=2)
+    with pytest.raises(ValueError, match="config"):
+        run_biped("paper-example")
+    with pytest.raises(ValueError, match="control_period"):
+        run_biped(scenario("walking", control_period=None))
+    with pytest.raises(ValueError, match="touchdown_force"):
+        StanceAdapter(dut.biped, touchdown_force=-1.0)

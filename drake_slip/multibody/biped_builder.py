@@ -14,12 +14,13 @@ state (`steps`).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
-from pydrake.geometry import MeshcatVisualizer
-from pydrake.math import RigidTransform
-from pydrake.multibody.meshcat import ContactVisualizer
+from pydrake.geometry import Cylinder, MeshcatVisualizer, Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
@@ -42,9 +43,11 @@ from drake_slip.result import SimulationResult, result_from_records
 from drake_slip.scenarios import ScenarioConfig
 from drake_slip.systems import RecoveryController
 from drake_slip.systems.visualizer import WalkerVisualizer
-from drake_slip.validation import require_finite, require_positive
+from drake_slip.validation import require_finite, require_nonnegative, require_positive
 from drake_slip.walking import GaitSpec
 
+SWING_LEG = "/drake/biped/swing_leg"  # Meshcat path of the drawn swing leg (under "/drake": it follows the walker)
+CONTACT_FORCES = ContactVisualizerParams(newtons_per_meter=1000.0, radius=0.006)  # the body's weight: a 0.69 m arrow
 LOGGED = ("plant_state", "stance_foot", "contact_mode", "foot_normal_forces", "applied_cop_offset", "swing_plan")
 
 
@@ -147,36 +150,45 @@ def add_biped_walker(
     visualizer = phase_plane = None
     if meshcat is not None:
         visualizer = MeshcatVisualizer.AddToBuilder(builder, biped.scene_graph, meshcat)
-        ContactVisualizer.AddToBuilder(builder, plant, meshcat)
+        ContactVisualizer.AddToBuilder(builder, plant, meshcat, CONTACT_FORCES)
         phase_plane = builder.AddNamedSystem("phase_plane", WalkerVisualizer(meshcat=meshcat, params=params,
                                                                               terrain=terrain))  # fmt: skip
         builder.Connect(adapter.GetOutputPort("state"), phase_plane.GetInputPort("state"))
         builder.Connect(adapter.GetOutputPort("contact_mode"), phase_plane.GetInputPort("contact_mode"))
         builder.Connect(stance_leg.GetOutputPort("applied_cop_offset"), phase_plane.GetInputPort("applied_cop_offset"))
-        follow = builder.AddNamedSystem("follow_walker", FollowWalker(meshcat))
-        builder.Connect(adapter.GetOutputPort("state"), follow.GetInputPort("state"))
+        follow = builder.AddNamedSystem("follow_walker", FollowWalker(biped, meshcat))
+        builder.Connect(plant.get_state_output_port(), follow.GetInputPort("plant_state"))
+        builder.Connect(adapter.GetOutputPort("stance_foot"), follow.GetInputPort("stance_foot"))
     return BipedHandles(biped, adapter, stance_leg, swing_foot, recovery, loggers, visualizer, phase_plane)
 
 
 class FollowWalker(LeafSystem):
     """Shifts Drake's own visualizers' scene ("/drake") by -x_c, as WalkerVisualizer shifts its world,
-    so the MeshcatVisualizer's bodies and the ContactVisualizer's forces stay in the view beside the
-    phase plane; and hides the WalkerVisualizer's drawn swing leg (the biped's real swing foot is
-    Drake's). Input ``state`` [x_c, ...] [m]; publishes at `publish_period` [s], with the time, so
-    a Meshcat recording replays it."""
+    so that the MeshcatVisualizer's bodies and the ContactVisualizer's forces stay in view beside the
+    phase plane, and draws the swing leg from the body to the real swing foot (the WalkerVisualizer's
+    own swing leg, a mirror image of the stance leg, is hidden). Inputs ``plant_state`` [q, v] and
+    ``stance_foot``; publishes at `publish_period` [s] with the time, so a Meshcat recording replays it."""
 
-    def __init__(self, meshcat, *, publish_period: float = 1.0 / 30.0):
+    def __init__(self, biped: BipedPlant, meshcat, *, publish_period: float = 1.0 / 30.0):
         super().__init__()
-        self.meshcat = meshcat
-        self._state_in = self.DeclareVectorInputPort("state", 4)
+        self.meshcat, self._indices = meshcat, biped.indices
+        self._state_in = self.DeclareVectorInputPort("plant_state", biped.plant.num_multibody_states())
+        self._stance_in = self.DeclareVectorInputPort("stance_foot", 1)
         self.DeclarePeriodicPublishEvent(publish_period, 0.0, self._draw)
         self.DeclareForcedPublishEvent(self._draw)
         for link in ("swing_thigh", "swing_shank"):
             meshcat.SetProperty(f"/drake_slip/world/walker/{link}", "visible", False)
+        meshcat.SetObject(f"{SWING_LEG}/geom", Cylinder(0.008, 1.0), Rgba(0.5, 0.6, 0.8, 1.0))
 
     def _draw(self, context):
-        x_c = float(self._state_in.Eval(context)[0])
-        self.meshcat.SetTransform("/drake", RigidTransform([-x_c, 0.0, 0.0]), context.get_time())
+        x, i, t = self._state_in.Eval(context), self._indices, context.get_time()
+        swing = i.feet[1 - int(round(self._stance_in.Eval(context)[0]))]
+        self.meshcat.SetTransform("/drake", RigidTransform([-x[i.body_x], 0.0, 0.0]), t)
+        hip, ankle = np.array([x[i.body_x], 0.0, x[i.body_z]]), np.array([x[swing.x], 0.0, x[swing.z]])
+        d = hip - ankle
+        pose = RigidTransform(RotationMatrix.MakeYRotation(math.atan2(d[0], d[2])), 0.5 * (hip + ankle))
+        self.meshcat.SetTransform(SWING_LEG, pose, t)
+        self.meshcat.SetProperty(f"{SWING_LEG}/geom", "scale", [1.0, 1.0, max(float(np.linalg.norm(d)), 1e-6)], t)
 
 
 def build_biped_walker(**options):
@@ -266,6 +278,7 @@ def run_biped(
     gains: HeightGains | None = None,
     swing: SwingSettings | None = None,
     meshcat=None,
+    realtime_rate: float = 0.0,
 ) -> SimulationResult:
     """Simulate a `scenarios.ScenarioConfig` on the biped walker (stage two: steps are a swing foot
     set down, Drake's contact at touchdown).
@@ -275,7 +288,7 @@ def run_biped(
     LIPM's (`result.result_from_records`): steps from the stance passing between the feet, slides
     from the stance foot's motion (`steps.biped_records`); a run the monitor ended is judged by the
     LIPM's reach rule (hybrid.leave_reach). With a `meshcat` the run is recorded there (its
-    StaticHtml() replays it).
+    StaticHtml() replays it), at `realtime_rate` simulated s per wall s (0: as fast as it goes).
     """
     if not isinstance(config, ScenarioConfig):
         raise ValueError(f"config must be a ScenarioConfig, got {type(config).__name__}")
@@ -303,6 +316,8 @@ def run_biped(
     handles.adapter.set_initial(handles.adapter.GetMyMutableContextFromRoot(context), stance=0,
                                 airborne=not walking, x_f_dot=x0.x_f_dot)  # fmt: skip
     start_leapfrog(simulator, biped)
+    if require_nonnegative("realtime_rate", realtime_rate) > 0:
+        simulator.set_target_realtime_rate(realtime_rate)
     if meshcat is not None:
         meshcat.DeleteRecording()
         meshcat.StartRecording(frames_per_second=30.0, set_visualizations_while_recording=True)

@@ -103,15 +103,17 @@ def evaluate(c: np.ndarray, s: float) -> tuple[float, float, float]:
     )
 
 
-def vertical_reference(t: float, t_liftoff: float, t_land: float, s: SwingSettings) -> tuple[float, float, float]:
-    """(z, z_dot, z_ddot) [m, m/s, m/s^2] of the sole above the ground at time t [s]: up to the
-    clearance over `descent` after lift-off (a quintic smooth step), down over the last `descent`
-    before t_land (a cubic reaching the ground at -touchdown_speed), and on down at that speed after
-    it; the lower of the rise and the descent (a short swing does not reach the clearance)."""
+def vertical_reference(
+    t: float, t_liftoff: float, z_liftoff: float, t_land: float, s: SwingSettings
+) -> tuple[float, float, float]:
+    """(z, z_dot, z_ddot) [m, m/s, m/s^2] of the sole above the ground at time t [s]: from z_liftoff
+    [m] at t_liftoff up to the clearance over `descent` (a quintic smooth step), down over the last
+    `descent` before t_land (a cubic reaching the ground at -touchdown_speed), and on down at that
+    speed after it; the lower of the rise and the descent (a short swing does not reach the clearance)."""
     c, T = s.clearance, s.descent
-    u = min(max((t - t_liftoff) / T, 0.0), 1.0)
-    rise = (c * (10 * u**3 - 15 * u**4 + 6 * u**5), c * (30 * u**2 - 60 * u**3 + 30 * u**4) / T,
-            c * (60 * u - 180 * u**2 + 120 * u**3) / T**2)  # fmt: skip
+    u, h = min(max((t - t_liftoff) / T, 0.0), 1.0), s.clearance - z_liftoff
+    rise = (z_liftoff + h * (10 * u**3 - 15 * u**4 + 6 * u**5), h * (30 * u**2 - 60 * u**3 + 30 * u**4) / T,
+            h * (60 * u - 180 * u**2 + 120 * u**3) / T**2)  # fmt: skip
     tau = t_land - t
     if tau >= T:
         return rise
@@ -146,12 +148,12 @@ def predict(x: WalkerState, tau: float, mode: Mode, u_r: float, p: WalkerParams,
     return WalkerState(*(float(v) for v in analysis.state_trajectory(*x, tau, p, mode, mu, u_r)))
 
 
-# The plan (discrete state), by index: the foot it is for, its kind, lift-off, touchdown [s], the
-# commanded landing_delta [m], the landing x [m] and velocity [m/s], when the quintic starts [s], its
-# coefficients, and whether it is frozen.
-_FOOT, _KIND, _LIFTOFF, _LAND, _DELTA, _X_LAND, _V_LAND, _T0 = range(8)
-_C = slice(8, 14)
-_FROZEN = 14
+# The plan (discrete state), by index: the foot it is for, its kind, lift-off [s] and the height
+# then [m], touchdown [s], the commanded landing_delta [m], the landing x [m] and velocity [m/s], when
+# the quintic starts [s], its coefficients, and whether it is frozen.
+_FOOT, _KIND, _LIFTOFF, _Z_LIFTOFF, _LAND, _DELTA, _X_LAND, _V_LAND, _T0 = range(9)
+_C = slice(9, 15)
+_FROZEN = 15
 
 
 class SwingFootController(LeafSystem):
@@ -214,7 +216,7 @@ class SwingFootController(LeafSystem):
         self._mode_in = self.DeclareVectorInputPort("contact_mode", 1)
         self._step_in = self.DeclareVectorInputPort("step_command", 2)
         self._u_in = self.DeclareVectorInputPort("applied_cop_offset", 1)
-        plan = [-1.0, float(NONE), 0.0, math.inf, math.nan, 0.0, 0.0, 0.0, *[0.0] * 6, 0.0]
+        plan = [-1.0, float(NONE), 0.0, 0.0, math.inf, math.nan, 0.0, 0.0, 0.0, *[0.0] * 6, 0.0]
         plan_index = self.DeclareDiscreteState(plan)
         self._plan = int(plan_index)
         self.DeclareVectorOutputPort(
@@ -244,7 +246,9 @@ class SwingFootController(LeafSystem):
             horizontal = (plan[_X_LAND] + plan[_V_LAND] * (t - t_land), plan[_V_LAND], 0.0)
         else:
             horizontal = evaluate(plan[_C], t - plan[_T0])
-        return horizontal, vertical_reference(t, plan[_LIFTOFF], t_land, s)
+        # The sole reaches the ground half a plant step before t_land, so that the first plant state
+        # in contact (where Drake reports the touchdown) is the one at t_land.
+        return horizontal, vertical_reference(t, plan[_LIFTOFF], plan[_Z_LIFTOFF], t_land - 0.5 * self._time_step, s)
 
     # -- The plan ----------------------------------------------------------------------------------
 
@@ -254,9 +258,10 @@ class SwingFootController(LeafSystem):
         plan = self._read(context).copy()
         swing = 1 - int(round(self._stance_in.Eval(context)[0]))
         if int(plan[_FOOT]) != swing:  # a new swing: from where the foot is, lifting off now
-            x_w, _, _, v_w, _, _ = self._foot(self._state_in.Eval(context), swing)
+            x_w, z_w, _, v_w, _, _ = self._foot(self._state_in.Eval(context), swing)
             start = (x_w, v_w, 0.0)
-            plan[:] = [float(swing), float(NONE), t, math.inf, math.nan, x_w, 0.0, t, *quintic(start, start, 1.0), 0.0]
+            plan[:] = [float(swing), float(NONE), t, max(z_w, 0.0), math.inf, math.nan, x_w, 0.0, t,
+                       *quintic(start, start, 1.0), 0.0]  # fmt: skip
         else:
             start = self.reference(plan, t)[0]
         x = WalkerState(*self._lipm_in.Eval(context).tolist())

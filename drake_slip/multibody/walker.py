@@ -92,6 +92,8 @@ SLIDING_SPEED_FACTOR = 10.0  # a foot slides when |x_f_dot| > this * v_s: fricti
 GROUND_MARGIN = 50.0  # [m] the ground boxes reach this far beyond the outermost patch edge (or 0)
 GROUND_THICKNESS = 1.0  # [m]
 GROUND_WIDTH = 1.0  # [m] across the sagittal plane
+GROUND_VISUAL_HEIGHT = 0.06  # [m] the ground's visual: a slab at the top of its collision box
+SOLE_VISUAL_HEIGHT = 0.02  # [m] the foot's visual: a box on the sole
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -219,8 +221,8 @@ def add_sole(plant, foot, contact: ContactSettings) -> None:
         where = RigidTransform([x, 0.0, contact.sole_radius])  # lowest point at the ankle's height
         plant.RegisterCollisionGeometry(foot, where, Sphere(contact.sole_radius), name, props)
         plant.RegisterVisualGeometry(foot, where, Sphere(contact.sole_radius), f"{name}_visual", [0.2, 0.2, 0.2, 1.0])
-    plant.RegisterVisualGeometry(foot, RigidTransform([0.0, 0.0, 0.5 * contact.sole_radius]),
-                                 Box(contact.foot_length, 0.06, contact.sole_radius), "sole_visual",
+    plant.RegisterVisualGeometry(foot, RigidTransform([0.0, 0.0, 0.5 * SOLE_VISUAL_HEIGHT]),
+                                 Box(contact.foot_length, 0.06, SOLE_VISUAL_HEIGHT), "sole_visual",
                                  [0.2, 0.2, 0.2, 1.0])  # fmt: skip
 
 
@@ -239,8 +241,11 @@ def add_ground(plant, terrain: Terrain, contact: ContactSettings) -> tuple:
         box = Box(x1 - x0, GROUND_WIDTH, GROUND_THICKNESS)
         where = RigidTransform([0.5 * (x0 + x1), 0.0, -0.5 * GROUND_THICKNESS])
         ground.append(plant.RegisterCollisionGeometry(plant.world_body(), where, box, f"ground_{i}", props))
-        shade = 0.35 + 0.5 * min(mu, 1.0)
-        plant.RegisterVisualGeometry(plant.world_body(), where, box, f"ground_{i}_visual", [0.3, 0.4, shade, 1.0])
+        shade = min(mu / 0.8, 1.0)  # darker blue where more slippery, as systems.visualizer draws it
+        rgba = [0.55 * shade + 0.15, 0.55 * shade + 0.35, 0.6 * shade + 0.4 * (1 - shade) + 0.2, 1.0]
+        slab = RigidTransform([0.5 * (x0 + x1), 0.0, -0.5 * GROUND_VISUAL_HEIGHT])  # a thin top: not the 1 m box
+        plant.RegisterVisualGeometry(plant.world_body(), slab, Box(x1 - x0, 0.2, GROUND_VISUAL_HEIGHT),
+                                     f"ground_{i}_visual", rgba)  # fmt: skip
     return tuple(ground)
 
 
