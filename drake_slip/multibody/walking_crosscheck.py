@@ -1,0 +1,203 @@
+"""Stage two's cross-check: walking slips in the LIPM and on the biped, and how well each LIPM verdict
+predicts the biped's outcome.
+
+A case is a `sweep.SweepSpec` case: the paper-example walk with the case's patch friction, reaction
+delay, step model, ... (`sweep.case_config`), under the paper's or the hybrid policy. Per case:
+
+- **closed form**: the paper's verdict at the LIPM's first slip onset, `analysis.one_step_recoverable`
+  with the case's reaction delay and step limit (the sweep's ``predicted_one_step``, `sweep.case_row`);
+- **LIPM simulation**: the exact engine's outcome (`exact.run_exact`), whose recovery step lands at the
+  sample it is commanded;
+- **oracle**: `oracle.recoverability` at the LIPM's first slip onset (``recoverable``: the ankle alone or
+  one admissible step recovers; ``recoverable_2`` with two);
+- **LIPM, swing-delayed**: the exact engine again with the reaction delay lengthened by the biped's
+  swing time (command to touchdown of its first recovery step), the LIPM's account of a step that
+  takes as long as the biped's;
+- **biped**: `biped_builder.run_biped`'s outcome (its steps a swing foot set down, its slips Drake's).
+
+A verdict *agrees* when it says "recovers" exactly where the biped does not fall. The slides are
+compared as in stage one (`crosscheck`): the first slide's onset time and distance; a slide ends at
+its slip end, or is cut by a step, a fall or the end of the run (`walking_slides`), and the
+distances are compared like for like only when both first slides end by a slip end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from drake_slip import sweep
+from drake_slip.exact import run_exact
+from drake_slip.labels import Mode
+from drake_slip.multibody.biped_builder import run_biped
+from drake_slip.multibody.swing import RECOVERY
+from drake_slip.oracle import recoverability
+
+STEP_KINDS = ("heel_strike", "recovery_step")
+
+
+class Slide(NamedTuple):
+    """One slide of a result's stance foot: [t_start, t_end] [s] in `mode`, the distance [m] the foot
+    slid, and how it ended: "slip_end", a step ("heel_strike", "recovery_step"), "fall" or "end"."""
+
+    t_start: float
+    t_end: float
+    mode: Mode
+    distance: float
+    ended_by: str
+
+
+def walking_slides(result) -> list[Slide]:
+    """The slides of a walking SimulationResult (LIPM or biped), from its events: a step ends the
+    stance foot's slide, and starts one if the new foot lands sliding."""
+    out, start = [], None  # start: (t, mode, x_f)
+    modes = result.logs["contact_mode"][1][0]
+    if modes.size and Mode(int(modes[0])) is not Mode.STICK:
+        t0, x0 = result.logs["state"][0][0], result.logs["state"][1][2, 0]
+        start = (float(t0), Mode(int(modes[0])), float(x0))
+    for e in result.events:
+        kind, t, x_f, after = e["kind"], e["t"], e["x_f"], Mode.parse(e["after"]["mode"])
+        if kind == "slip_onset":
+            start = (t, after, x_f)
+            continue
+        if start is not None and kind in ("slip_end", "fall", *STEP_KINDS):
+            out.append(Slide(start[0], t, start[1], x_f - start[2], kind))
+            start = None
+        if kind in ("slip_end", *STEP_KINDS) and after is not Mode.STICK:
+            start = (t, after, e["after"]["x_f"])
+    if start is not None:
+        t_end = float(result.summary["duration"])
+        times, states = result.logs["state"]
+        out.append(Slide(start[0], t_end, start[1], float(np.interp(t_end, times, states[2])) - start[2], "end"))
+    return out
+
+
+def swing_time(result) -> float:
+    """[s] from the first recovery step's command (the swing plan turning RECOVERY, logged a control
+    period later) to its touchdown in a biped result; NaN if it took none."""
+    steps = result.events_of("recovery_step")
+    if not steps:
+        return math.nan
+    t, plan = result.logs["swing_plan"]
+    commanded = np.nonzero(plan[0] == RECOVERY)[0]
+    return float(steps[0]["t"] - (t[commanded[0]] - result.config.control_period))
+
+
+def survives(outcome: str) -> bool:
+    """A run's outcome is a recovery (or walking on) rather than a fall."""
+    return outcome != "fell"
+
+
+def compare_walking_case(spec: sweep.SweepSpec, case: sweep.Case, policy: str = "paper", **biped_options) -> dict:
+    """One row: the case's values, the four LIPM verdicts and the biped's outcome, whether each
+    agrees, and the first slides' onsets [s] and distances [m] in both models."""
+    config = sweep.case_config(spec, case, policy)
+    lipm = run_exact(config)
+    onsets = lipm.events_of("slip_onset")
+    truth = True
+    if onsets:
+        a = onsets[0]["after"]
+        truth = recoverability(config, onsets[0]["t"], (a["x_c"], a["x_c_dot"], a["x_f"], a["x_f_dot"]), a["mode"],
+                               detail=False)  # fmt: skip
+    lipm_row = sweep.case_row(spec, case, lipm, policy, truth)
+    biped = run_biped(config, **biped_options)
+    swing = swing_time(biped)
+    delayed = lipm
+    if math.isfinite(swing):
+        delay = config.policy.reaction_delay + swing
+        delayed = run_exact(dataclasses.replace(config, policy=dataclasses.replace(config.policy,
+                                                                                   reaction_delay=delay)))  # fmt: skip
+    row = {name: getattr(case, name) for name in sweep.DIMENSIONS}
+    row.update(
+        case=case.index,
+        policy=policy,
+        closed_form_recovers=bool(lipm_row["predicted_one_step"]),
+        oracle_recoverable=bool(lipm_row["oracle_recoverable"]),
+        oracle_recoverable_2=bool(lipm_row["oracle_recoverable_2"]),
+        outcome_lipm=lipm.outcome,
+        outcome_lipm_delayed=delayed.outcome,
+        outcome_biped=biped.outcome,
+        swing_time=swing,
+        recovery_steps_lipm=lipm.summary["recovery_steps"],
+        recovery_steps_biped=biped.summary["recovery_steps"],
+        termination_biped=biped.termination,
+    )
+    fine = survives(biped.outcome)
+    row.update(
+        agree_closed_form=row["closed_form_recovers"] == fine,
+        agree_lipm=survives(lipm.outcome) == fine,
+        agree_oracle=row["oracle_recoverable"] == fine,
+        agree_lipm_delayed=survives(delayed.outcome) == fine,
+    )
+    a, b = walking_slides(lipm), walking_slides(biped)
+    first_a, first_b = (a[0] if a else None), (b[0] if b else None)
+    row.update(
+        slip_t_lipm=first_a.t_start if first_a else math.nan,
+        slip_t_biped=first_b.t_start if first_b else math.nan,
+        first_slide_lipm=first_a.distance if first_a else math.nan,
+        first_slide_biped=first_b.distance if first_b else math.nan,
+        first_slide_end_lipm=first_a.ended_by if first_a else "",
+        first_slide_end_biped=first_b.ended_by if first_b else "",
+    )
+    row["onset_difference"] = abs(row["slip_t_biped"] - row["slip_t_lipm"])
+    like = first_a and first_b and first_a.ended_by == first_b.ended_by == "slip_end"
+    row["slide_difference"] = (
+        abs(first_b.distance - first_a.distance) / max(abs(first_a.distance), 1e-12) if like else math.nan
+    )
+    return row
+
+
+def walking_spec(n_mu: int = 10, n_delay: int = 10, **fields) -> sweep.SweepSpec:
+    """The stage-two sweep: n_mu patch frictions in [0.02, 0.20] (one: 0.10) times n_delay reaction
+    delays in [0, 0.27] s (one: 0) (100 cases by default), at_rest steps (a foot set down lands at
+    rest), 2.5 s after the heel strike onto the patch; `fields` override any SweepSpec field."""
+    delays = sweep.Span(0.0, 0.27, int(n_delay)) if n_delay != 1 else (0.0,)
+    values = {"mu": sweep.Span(0.02, 0.20, int(n_mu)) if n_mu != 1 else (0.10,), "reaction_delay": delays,
+              "step_model": "at_rest", "duration": 2.5, **fields}  # fmt: skip
+    return sweep.SweepSpec(**values)
+
+
+def walking_sweep(spec: sweep.SweepSpec, *, policies=("paper",), workers: int = 1, **biped_options) -> list[dict]:
+    """compare_walking_case for every case of `spec` and policy, in case then policy order, on
+    `workers` processes (forked; the diagrams are built inside them)."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    jobs = [(spec, case, policy, biped_options) for case in spec.cases() for policy in policies]
+    if workers == 1 or len(jobs) < 2:
+        return [_row(job) for job in jobs]
+    import multiprocessing
+
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        return pool.map(_row, jobs, chunksize=1)
+
+
+def _row(job) -> dict:
+    spec, case, policy, options = job
+    return compare_walking_case(spec, case, policy, **options)
+
+
+def summarize_walking(rows: list[dict]) -> dict:
+    """Counts and differences over walking rows: cases; how many biped runs fell; how often each LIPM
+    verdict agrees with the biped's outcome; the onset differences [s] (median, 95th percentile, max)
+    and the like-for-like slide-distance differences [-] (how many, median, 95th percentile, max)."""
+    onset = np.array([r["onset_difference"] for r in rows if math.isfinite(r["onset_difference"])])
+    slide = np.array([r["slide_difference"] for r in rows if math.isfinite(r["slide_difference"])])
+
+    def spread(x):
+        return (float(np.median(x)), float(np.percentile(x, 95)), float(x.max())) if x.size else (math.nan,) * 3
+
+    return {
+        "cases": len(rows),
+        "biped_fell": sum(not survives(r["outcome_biped"]) for r in rows),
+        "lipm_fell": sum(not survives(r["outcome_lipm"]) for r in rows),
+        "agree_closed_form": sum(r["agree_closed_form"] for r in rows),
+        "agree_lipm": sum(r["agree_lipm"] for r in rows),
+        "agree_oracle": sum(r["agree_oracle"] for r in rows),
+        "agree_lipm_delayed": sum(r["agree_lipm_delayed"] for r in rows),
+        "onset_difference": spread(onset),
+        "slides_compared": int(slide.size),
+        "slide_difference": spread(slide),
+    }
