@@ -3,7 +3,9 @@
 Every row simulates the same standing slip: the ankle-only heel strike, (delta, delta_dot) =
 (-0.30, 1.28) on mu = 0.16, the foot landing at 2 cm/s, under the unchanged RecoveryController
 with recovery steps disabled (closed loop) or a constant CoP offset (open loop), for --duration
-simulated seconds (it falls forward at about 0.97 s). Each figure is the median over --repeats of
+simulated seconds (it passes its reach ahead of the foot at about 0.97 s); the last rows walk the
+nominal gait for the same time, on stage two's biped (two feet, physical heel strikes) and in the
+LIPM diagram. Each figure is the median over --repeats of
 one whole run (diagram build, simulation and result), as simulated s / wall s. The ratio rows
 divide two rows' wall medians measured in this same run. No targets: the figures are printed for
 comparison.
@@ -17,9 +19,9 @@ import sys
 import time
 
 from drake_slip.exact import run_exact
-from drake_slip.multibody import ContactSettings, run_multibody
+from drake_slip.multibody import ContactSettings, run_biped, run_multibody
 from drake_slip.multibody.crosscheck import standing_config
-from drake_slip.scenarios import run_scenario
+from drake_slip.scenarios import run_scenario, scenario
 
 SLIDING_START = (0.0, 1.28, 0.3, 0.02)
 
@@ -46,12 +48,15 @@ def main(argv=None) -> int:
     closed = standing_config(0.16, None, initial_state=SLIDING_START, duration=args.duration)
     opened = standing_config(0.16, 0.05, initial_state=SLIDING_START, duration=args.duration)
     fine = ContactSettings(time_step=5e-4)
+    walk = scenario("walking", duration=args.duration)
     rows = [
         ("multibody walker, closed loop, h = 1 ms", lambda c: run_multibody(c), closed),
         ("multibody walker, closed loop, h = 0.5 ms", lambda c: run_multibody(c, contact=fine), closed),
         ("multibody walker, open loop, h = 1 ms", lambda c: run_multibody(c), opened),
         ("LIPM diagram (run_scenario), closed loop", run_scenario, closed),
         ("LIPM exact engine (run_exact), closed loop", run_exact, closed),
+        ("biped walker, walking, h = 1 ms", run_biped, walk),
+        ("LIPM diagram (run_scenario), walking", run_scenario, walk),
     ]
     print(f"bench_multibody: median of {args.repeats} runs of {args.duration:g} simulated s; RTF = simulated / wall s")
     print(f"{'benchmark (median)':<44}  {'RTF':>8}  {'wall [s]':>8}")
@@ -64,6 +69,7 @@ def main(argv=None) -> int:
     for label, other in (("LIPM / multibody (diagram wall ratio)", rows[3][0]),
                          ("LIPM exact / multibody (wall ratio)", rows[4][0])):  # fmt: skip
         print(f"{label:<44}  {multibody / walls[other]:8.2f}")
+    print(f"{'LIPM / biped, walking (diagram wall ratio)':<44}  {walls[rows[5][0]] / walls[rows[6][0]]:8.2f}")
     return 0
 
 

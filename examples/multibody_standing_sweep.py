@@ -8,7 +8,9 @@ past the foot, or stands), the slides paired in order (onset and end times, dist
 whether they agree within 5 ms and 5 % (drake_slip.multibody.crosscheck). Writes the rows as a
 CSV table and prints the counts and every disagreement.
 
-Run: python examples/multibody_standing_sweep.py [--short] [--out DIR] [--workers N]
+`--model biped` runs the same grid on stage two's two-footed walker (the other foot hovering).
+
+Run: python examples/multibody_standing_sweep.py [--short] [--out DIR] [--workers N] [--model walker|biped]
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import io
 import sys
 from pathlib import Path
 
-from drake_slip.multibody.crosscheck import standing_sweep, summarize, sweep_grid
+from drake_slip.multibody.crosscheck import MODELS, spreads, standing_sweep, summarize, sweep_grid
 from drake_slip.multibody.walker import ContactSettings
 from drake_slip.outputs import atomic_write_text, check_writable
 
@@ -40,6 +42,9 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=1.5, help="simulated time per case [s] (1.5)")
     parser.add_argument("--time-step", type=float, default=1e-3, help="the multibody plant's time step [s] (1e-3)")
     parser.add_argument("--workers", type=int, default=1, help="processes [-] (1)")
+    parser.add_argument(
+        "--model", choices=MODELS, default="walker", help="walker: stage one's; biped: stage two's, the other foot up"
+    )
     parser.add_argument("--short", action="store_true", help="a 2 x 2 grid of 0.4 s cases (for tests)")
     parser.add_argument("--out", default="drake_slip_out/multibody_standing_sweep", help="output folder")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -54,7 +59,7 @@ def main(argv=None) -> int:
         check_writable([target], force=args.force)
         contact = ContactSettings(time_step=args.time_step)
         cases = sweep_grid(n_mu, n_u, mu_range=(args.mu_min, args.mu_max))
-        rows = standing_sweep(cases, duration=duration, workers=args.workers, contact=contact)
+        rows = standing_sweep(cases, duration=duration, workers=args.workers, model=args.model, contact=contact)
     except (FileExistsError, ValueError) as e:
         parser.error(str(e))
     text = io.StringIO()
@@ -66,6 +71,13 @@ def main(argv=None) -> int:
     n = counts["cases"]
     for key, value in counts.items():
         print(f"{key:<28} {value:>5} / {n}  ({100.0 * value / n:5.1f} %)")
+    d = spreads(rows)
+    onset = (1e3 * d["onset_median"], 1e3 * d["onset_p95"])
+    distance = (100 * d["distance_median"], 100 * d["distance_p95"])
+    print(
+        f"onset difference: median {onset[0]:.2f} ms, p95 {onset[1]:.2f} ms; slide distance difference: median "
+        f"{distance[0]:.2f} %, p95 {distance[1]:.2f} %"
+    )
     for r in rows:
         if not r["agrees"]:
             print(

@@ -49,11 +49,11 @@ def main(argv=None) -> int:
     parser.add_argument("--duration", type=float, default=2.5, help="simulated time after the patch heel strike [s]")
     parser.add_argument("--policy", default="paper", help="paper and/or hybrid, comma-separated (paper)")
     parser.add_argument("--workers", type=int, default=1, help="processes [-] (1)")
-    parser.add_argument("--short", action="store_true", help="2 frictions, no delay, 0.5 s after the patch (for tests)")
+    parser.add_argument("--short", action="store_true", help="one case (mu 0.10, no delay), 0.5 s after the patch")
     parser.add_argument("--out", default="drake_slip_out/multibody_walking_sweep", help="output folder")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
     args = parser.parse_args(argv)
-    n_mu, n_delay, duration = (2, 1, 0.5) if args.short else (args.n_mu, args.n_delay, args.duration)
+    n_mu, n_delay, duration = (1, 1, 0.5) if args.short else (args.n_mu, args.n_delay, args.duration)
     policies = tuple(p.strip() for p in args.policy.split(","))
     if any(p not in STRATEGIES for p in policies):
         parser.error(f"--policy must be among {', '.join(STRATEGIES)}, got {args.policy!r}")

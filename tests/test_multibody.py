@@ -3,6 +3,7 @@ cross-check against the LIPM."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import functools
 import importlib.util
@@ -50,6 +51,7 @@ from drake_slip.multibody.events import slides, slip_records
 from drake_slip.multibody.stance import StanceAdapter
 from drake_slip.multibody.swing import RECOVERY, SwingSettings, evaluate, quintic, vertical_reference
 from drake_slip.multibody.walker import coordinates, leapfrog_velocities, lipm_states, set_lipm_state, zone_friction
+from drake_slip.multibody.walking_crosscheck import survives, walking_slides
 from drake_slip.params import Terrain, WalkerParams
 from drake_slip.policy import RecoveryPolicy
 from drake_slip.scenarios import DIAGRAM_CONFIGURATIONS, SCENARIOS, run_scenario, scenario
@@ -396,7 +398,7 @@ def test_benchmark_prints_its_table():
         capture_output=True, text=True, timeout=300, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    for name in ("multibody walker", "LIPM diagram", "LIPM / multibody"):
+    for name in ("multibody walker", "LIPM diagram", "LIPM / multibody", "biped walker", "LIPM / biped"):
         assert name in done.stdout, done.stdout
 
 
@@ -586,3 +588,33 @@ def test_bad_biped_input_is_refused():
         run_biped(scenario("walking", control_period=None))
     with pytest.raises(ValueError, match="touchdown_force"):
         StanceAdapter(dut.biped, touchdown_force=-1.0)
+
+
+def test_walking_slides_end_at_a_step_and_restart_on_the_new_foot():
+    """walking_slides: the paper-example heel strike's slide (LIPM, at_rest steps) is cut by the recovery
+    step a tick later, its distance the old foot's travel; the new foot's slide starts at its onset
+    and ends at its slip end; survives() reads outcomes."""
+    result = run_exact(scenario("paper-example", duration=1.6, step_model="at_rest"))
+    first, second = walking_slides(result)[:2]
+    step, end = result.events_of("recovery_step")[0], result.events_of("slip_end")[0]
+    assert (first.t_start, first.t_end, first.ended_by) == (pytest.approx(1.2), step["t"], "recovery_step")
+    assert first.distance == pytest.approx(step["x_f"] - 1.5) and first.mode is Mode.SLIP_FORWARD
+    assert (second.t_start, second.t_end, second.ended_by) == (step["t"], end["t"], "slip_end")
+    assert second.distance == pytest.approx(end["x_f"] - step["after"]["x_f"])
+    assert survives("recovered") and survives("walking") and not survives("fell")
+
+
+def test_walking_sweep_script_writes_its_table(tmp_path, capsys):
+    """examples/multibody_walking_sweep.py --short writes one row (mu 0.10: a recovery step in both
+    models) with the four verdicts and the biped's outcome, prints the agreement counts, and refuses to
+    overwrite its table without --force."""
+    spec = importlib.util.spec_from_file_location("walking_script", ROOT / "examples" / "multibody_walking_sweep.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main(["--short", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader((tmp_path / "walking_sweep.csv").open()))
+    assert len(rows) == 1 and rows[0]["mu"] == "0.1" and rows[0]["outcome_biped"] == "recovered"
+    assert int(rows[0]["recovery_steps_biped"]) >= 1 and float(rows[0]["swing_time"]) >= SwingSettings().min_duration
+    assert "LIPM simulation                      agrees with the biped    1 / 1" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        script.main(["--short", "--out", str(tmp_path)])

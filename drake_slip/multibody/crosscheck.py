@@ -168,11 +168,12 @@ def compare_results(lipm, multibody) -> dict:
     return row
 
 
-def compare_case(config: ScenarioConfig, *, lipm=run_exact, **multibody_options) -> dict:
+def compare_case(config: ScenarioConfig, *, lipm=run_exact, multibody=run_multibody, **multibody_options) -> dict:
     """`compare_results` of one standing config in the LIPM (`lipm(config)`: the exact engine, or
     scenarios.run_scenario for the Drake diagram of TwoMassLipmPlant, which agrees with it to 1e-6 s)
-    and the multibody walker (`run_multibody(config, **multibody_options)`)."""
-    return compare_results(lipm(config), run_multibody(config, **multibody_options))
+    and a multibody model (`multibody(config, **multibody_options)`: stage one's walker, or
+    biped_builder.run_biped, the other foot hovering)."""
+    return compare_results(lipm(config), multibody(config, **multibody_options))
 
 
 def sweep_grid(n_mu: int = 20, n_u: int = 10, *, mu_range=(0.05, 0.30), params: WalkerParams | None = None):
@@ -185,15 +186,21 @@ def sweep_grid(n_mu: int = 20, n_u: int = 10, *, mu_range=(0.05, 0.30), params: 
     return [(float(mu), float(u)) for mu in mus for u in u_rs]
 
 
+MODELS = ("walker", "biped")  # stage one's walker (one foot), stage two's biped (the other foot hovering)
+
+
 def standing_sweep(
-    cases, *, initial_state=HEEL_STRIKE, duration: float = 1.5, workers: int = 1, **multibody_options
-) -> list[dict]:
+    cases, *, initial_state=HEEL_STRIKE, duration: float = 1.5, workers: int = 1, model: str = "walker",
+    **multibody_options,
+) -> list[dict]:  # fmt: skip
     """compare_case for each (mu, u_r) of `cases` (open loop; u_r None: closed loop): one row each,
-    mu and u_r first, in the order of `cases`; on `workers` processes (forked; the diagrams are
-    built inside them)."""
+    mu and u_r first, in the order of `cases`, on the multibody `model` (MODELS); on `workers`
+    processes (forked; the diagrams are built inside them)."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
-    jobs = [(float(mu), None if u_r is None else float(u_r), initial_state, duration, multibody_options)
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    jobs = [(float(mu), None if u_r is None else float(u_r), initial_state, duration, model, multibody_options)
             for mu, u_r in cases]  # fmt: skip
     if workers == 1 or len(jobs) < 2:
         return [_sweep_row(job) for job in jobs]
@@ -204,8 +211,12 @@ def standing_sweep(
 
 
 def _sweep_row(job) -> dict:
-    mu, u_r, initial_state, duration, options = job
+    mu, u_r, initial_state, duration, model, options = job
     config = standing_config(mu, u_r, initial_state=initial_state, duration=duration)
+    if model == "biped":
+        from drake_slip.multibody.biped_builder import run_biped
+
+        return {"mu": mu, "u_r": u_r, **compare_case(config, multibody=run_biped, **options)}
     return {"mu": mu, "u_r": u_r, **compare_case(config, **options)}
 
 
@@ -221,3 +232,14 @@ def summarize(rows: list[dict]) -> dict:
         "distances_within_tolerance": sum(r["max_distance_difference"] <= DISTANCE_TOLERANCE for r in rows),
         "agree": sum(r["agrees"] for r in rows),
     }
+
+
+def spreads(rows: list[dict]) -> dict:
+    """The median and 95th percentile over sweep rows of the largest onset difference [s] and slide
+    distance difference [-] of each case."""
+    onset = np.array([r["max_onset_difference"] for r in rows], dtype=float)
+    distance = np.array([r["max_distance_difference"] for r in rows], dtype=float)
+    return {
+        "onset_median": float(np.median(onset)), "onset_p95": float(np.percentile(onset, 95)),
+        "distance_median": float(np.median(distance)), "distance_p95": float(np.percentile(distance, 95)),
+    }  # fmt: skip
