@@ -6,8 +6,9 @@ steps, and compares, per case, four verdicts of the LIPM with the outcome of the
 (drake_slip.multibody.biped_builder.run_biped: Drake's MultibodyPlant, its slips from the contact
 model, its steps a swing foot set down): the paper's closed form at the LIPM's slip onset, the
 LIPM's simulation, the oracle at the LIPM's slip onset, and the LIPM simulated again with the
-biped's swing time added to the reaction delay (drake_slip.multibody.walking_crosscheck). It also
-compares the first slides' onsets and distances. Writes the rows as a CSV table, prints the counts
+biped's swing time added to the reaction delay, and the LIPM from the biped's own state at the
+patch (drake_slip.multibody.walking_crosscheck). It also compares the first slides' onsets and
+distances. Writes the rows as a CSV table, prints the counts
 and every case where the LIPM's simulation and the biped disagree.
 
 Run: python examples/multibody_walking_sweep.py [--short] [--out DIR] [--workers N] [--policy paper,hybrid]
@@ -27,10 +28,11 @@ from drake_slip.policy import STRATEGIES
 
 COLUMNS = (
     "case", "mu", "reaction_delay", "step_model", "policy", "closed_form_recovers", "outcome_lipm",
-    "oracle_recoverable", "oracle_recoverable_2", "outcome_lipm_delayed", "outcome_biped", "agree_closed_form",
-    "agree_lipm", "agree_oracle", "agree_lipm_delayed", "swing_time", "recovery_steps_lipm", "recovery_steps_biped",
-    "slip_t_lipm", "slip_t_biped", "onset_difference", "first_slide_lipm", "first_slide_biped",
-    "first_slide_end_lipm", "first_slide_end_biped", "slide_difference", "termination_biped",
+    "oracle_recoverable", "oracle_recoverable_2", "outcome_lipm_delayed", "outcome_lipm_same_start", "outcome_biped",
+    "agree_closed_form", "agree_lipm", "agree_oracle", "agree_lipm_delayed", "agree_lipm_same_start", "swing_time",
+    "recovery_steps_lipm", "recovery_steps_biped", "slip_t_lipm", "slip_t_biped", "onset_difference",
+    "first_slide_lipm", "first_slide_biped", "first_slide_end_lipm", "first_slide_end_biped", "slide_difference",
+    "first_slide_lipm_same_start", "slide_difference_same_start", "termination_biped",
 )  # fmt: skip
 
 
@@ -39,6 +41,7 @@ VERDICTS = (
     ("agree_lipm", "LIPM simulation"),
     ("agree_oracle", "oracle (at the LIPM's onset)"),
     ("agree_lipm_delayed", "LIPM simulation, swing-delayed"),
+    ("agree_lipm_same_start", "LIPM from the biped's patch state"),
 )
 
 
@@ -81,6 +84,9 @@ def main(argv=None) -> int:
         (m, p95, mx), (sm, sp95, smx) = s["onset_difference"], s["slide_difference"]
         print(f"  first slip onset difference: median {1e3 * m:.2f} ms, p95 {1e3 * p95:.2f} ms, max {1e3 * mx:.2f} ms")
         print(f"  first slide distance difference ({s['slides_compared']} slides ended by a slip end in both): "
+              f"median {100 * sm:.2f} %, p95 {100 * sp95:.2f} %, max {100 * smx:.2f} %")  # fmt: skip
+        sm, sp95, smx = s["slide_difference_same_start"]
+        print(f"  ... against the LIPM from the biped's patch state ({s['slides_compared_same_start']} slides): "
               f"median {100 * sm:.2f} %, p95 {100 * sp95:.2f} %, max {100 * smx:.2f} %")  # fmt: skip
         for r in mine:
             if not r["agree_lipm"]:

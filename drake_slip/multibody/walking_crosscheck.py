@@ -11,8 +11,11 @@ delay, step model, ... (`sweep.case_config`), under the paper's or the hybrid po
 - **oracle**: `oracle.recoverability` at the LIPM's first slip onset (``recoverable``: the ankle alone or
   one admissible step recovers; ``recoverable_2`` with two);
 - **LIPM, swing-delayed**: the exact engine again with the reaction delay lengthened by the biped's
-  swing time (command to touchdown of its first recovery step), the LIPM's account of a step that
-  takes as long as the biped's;
+  swing time (command to touchdown of its first recovery step, or to its planned touchdown if the
+  biped fell during the swing), the LIPM's account of a step that takes as long as the biped's;
+- **LIPM, same start**: the exact engine from the biped's own state just after its heel strike onto
+  the patch (the biped walks 0.2 % slower and reaches the patch 2 ms late, `biped_builder`): the
+  LIPM's verdict and slide for the very state the biped slips from;
 - **biped**: `biped_builder.run_biped`'s outcome (its steps a swing foot set down, its slips Drake's).
 
 A verdict *agrees* when it says "recovers" exactly where the biped does not fall. The slides are
@@ -77,13 +80,15 @@ def walking_slides(result) -> list[Slide]:
 
 def swing_time(result) -> float:
     """[s] from the first recovery step's command (the swing plan turning RECOVERY, logged a control
-    period later) to its touchdown in a biped result; NaN if it took none."""
-    steps = result.events_of("recovery_step")
-    if not steps:
-        return math.nan
+    period later) to its touchdown in a biped result, or to its planned touchdown if the run ended
+    first (a fall during the swing); NaN if no step was commanded."""
     t, plan = result.logs["swing_plan"]
     commanded = np.nonzero(plan[0] == RECOVERY)[0]
-    return float(steps[0]["t"] - (t[commanded[0]] - result.config.control_period))
+    if not commanded.size:
+        return math.nan
+    t_command = t[commanded[0]] - result.config.control_period
+    steps = [e["t"] for e in result.events_of("recovery_step") if e["t"] > t_command]
+    return float((steps[0] if steps else plan[1, commanded[0]]) - t_command)
 
 
 def survives(outcome: str) -> bool:
@@ -110,6 +115,7 @@ def compare_walking_case(spec: sweep.SweepSpec, case: sweep.Case, policy: str = 
         delay = config.policy.reaction_delay + swing
         delayed = run_exact(dataclasses.replace(config, policy=dataclasses.replace(config.policy,
                                                                                    reaction_delay=delay)))  # fmt: skip
+    same_start = _lipm_from(config, biped)
     row = {name: getattr(case, name) for name in sweep.DIMENSIONS}
     row.update(
         case=case.index,
@@ -119,6 +125,7 @@ def compare_walking_case(spec: sweep.SweepSpec, case: sweep.Case, policy: str = 
         oracle_recoverable_2=bool(lipm_row["oracle_recoverable_2"]),
         outcome_lipm=lipm.outcome,
         outcome_lipm_delayed=delayed.outcome,
+        outcome_lipm_same_start=same_start.outcome if same_start is not None else "",
         outcome_biped=biped.outcome,
         swing_time=swing,
         recovery_steps_lipm=lipm.summary["recovery_steps"],
@@ -131,6 +138,7 @@ def compare_walking_case(spec: sweep.SweepSpec, case: sweep.Case, policy: str = 
         agree_lipm=survives(lipm.outcome) == fine,
         agree_oracle=row["oracle_recoverable"] == fine,
         agree_lipm_delayed=survives(delayed.outcome) == fine,
+        agree_lipm_same_start=survives(same_start.outcome) == fine if same_start is not None else None,
     )
     a, b = walking_slides(lipm), walking_slides(biped)
     first_a, first_b = (a[0] if a else None), (b[0] if b else None)
@@ -147,7 +155,26 @@ def compare_walking_case(spec: sweep.SweepSpec, case: sweep.Case, policy: str = 
     row["slide_difference"] = (
         abs(first_b.distance - first_a.distance) / max(abs(first_a.distance), 1e-12) if like else math.nan
     )
+    first_s = walking_slides(same_start)[0] if same_start is not None and walking_slides(same_start) else None
+    row["first_slide_lipm_same_start"] = first_s.distance if first_s else math.nan
+    like = first_s and first_b and first_s.ended_by == first_b.ended_by == "slip_end"
+    row["slide_difference_same_start"] = (
+        abs(first_b.distance - first_s.distance) / max(abs(first_s.distance), 1e-12) if like else math.nan
+    )
     return row
+
+
+def _lipm_from(config, biped):
+    """The exact engine from the biped's state just after its first slipping heel strike (the walk
+    so far left to the biped: its heel strikes come a little late, `biped_builder`), to the same
+    end; None if nothing slipped. Its time starts at 0 there."""
+    onsets = biped.events_of("slip_onset")
+    strikes = [e for e in biped.events_of("heel_strike") if onsets and e["t"] <= onsets[0]["t"]]
+    if not strikes:
+        return None
+    a, t0 = strikes[-1]["after"], strikes[-1]["t"]
+    return run_exact(dataclasses.replace(config, initial_state=(a["x_c"], a["x_c_dot"], a["x_f"], 0.0),
+                                         duration=config.duration - t0))  # fmt: skip
 
 
 def walking_spec(n_mu: int = 10, n_delay: int = 10, **fields) -> sweep.SweepSpec:
@@ -182,9 +209,11 @@ def _row(job) -> dict:
 def summarize_walking(rows: list[dict]) -> dict:
     """Counts and differences over walking rows: cases; how many biped runs fell; how often each LIPM
     verdict agrees with the biped's outcome; the onset differences [s] (median, 95th percentile, max)
-    and the like-for-like slide-distance differences [-] (how many, median, 95th percentile, max)."""
+    and the like-for-like slide-distance differences [-] (how many, median, 95th percentile, max),
+    against the LIPM's walk and against the LIPM from the biped's state at the patch."""
     onset = np.array([r["onset_difference"] for r in rows if math.isfinite(r["onset_difference"])])
     slide = np.array([r["slide_difference"] for r in rows if math.isfinite(r["slide_difference"])])
+    same = np.array([r["slide_difference_same_start"] for r in rows if math.isfinite(r["slide_difference_same_start"])])
 
     def spread(x):
         return (float(np.median(x)), float(np.percentile(x, 95)), float(x.max())) if x.size else (math.nan,) * 3
@@ -197,7 +226,10 @@ def summarize_walking(rows: list[dict]) -> dict:
         "agree_lipm": sum(r["agree_lipm"] for r in rows),
         "agree_oracle": sum(r["agree_oracle"] for r in rows),
         "agree_lipm_delayed": sum(r["agree_lipm_delayed"] for r in rows),
+        "agree_lipm_same_start": sum(bool(r["agree_lipm_same_start"]) for r in rows),
         "onset_difference": spread(onset),
         "slides_compared": int(slide.size),
         "slide_difference": spread(slide),
+        "slides_compared_same_start": int(same.size),
+        "slide_difference_same_start": spread(same),
     }
