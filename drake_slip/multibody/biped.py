@@ -6,8 +6,8 @@ Bodies (all motion in the world x-z plane, x forward, z up; no joint between the
   massless ``body_slider``) and ``body_z``.
 - ``foot_0`` and ``foot_1`` (mass m2 each): the flat sole of stage one (`walker.add_sole`: heel and
   toe spheres, the frame origin at the ankle, the centre of mass there), each on its own
-  `PlanarJoint` to the world (x, z and pitch), in planes FOOT_Y apart across the sagittal plane so
-  that the two feet never touch each other.
+  `PlanarJoint` to the world (x, z and pitch), in planes at y = FOOT_PLANES across the sagittal plane,
+  so that the two feet never touch each other.
 
 Every body moves in world Cartesian coordinates about its own centre of mass, so the mass matrix
 is constant and diagonal: no Coriolis or centripetal terms, which the discrete plant would evaluate
@@ -24,9 +24,10 @@ out, so that the body feels the stance leg only, as in the LIPM; the swing foot 
 mass m2 (it becomes the stance foot when it lands) and is driven along its trajectory by a PD
 with feedforward that carries its weight.
 
-`StanceSelector` (in `stance`) decides which foot is the stance foot, from the contact forces.
+`StanceAdapter` (in `stance`) decides which foot is the stance foot, from the contact forces.
 Ground and contact model: `walker` (one box per friction zone; discrete point contact solved by
-SAP with the "lagged" approximation).
+SAP with the "lagged" approximation). The separate trees regularize friction on their own: the
+biped's standing slides are slightly closer to the LIPM's than stage one's (docs/drake.md §9).
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ class StanceLegController(LeafSystem):
         - applied_cop_offset
         - ankle_torque_and_leg_force
 
-    ``plant_state`` is the MultibodyPlant's [q, v]; ``stance_foot`` 0 or 1 (`stance.StanceSelector`);
+    ``plant_state`` is the MultibodyPlant's [q, v]; ``stance_foot`` 0 or 1 (`stance.StanceAdapter`);
     ``ankle_cop_offset`` u_r [m] (unconnected: 0), saturated at +-u_max and, with a
     ``control_period`` [s], held between samples (sampled in an unrestricted update, before the
     plant's step at the same instant), as in stage one's HeightAndAnkleController.

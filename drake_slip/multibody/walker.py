@@ -33,8 +33,9 @@ mu = 2 mu_a mu_b / (mu_a + mu_b) (CoulombFriction, CalcContactFrictionFromSurfac
 so the sole gets `sole_friction` and each zone the coefficient that makes the *pair's* value
 the Terrain's (`zone_friction`). Static and kinetic coefficients are equal, as in the LIPM (a
 discrete plant would ignore the kinetic one anyway, as Drake's inclined_plane_with_body example
-notes). A foot on a patch edge touches two boxes for the few millimetres its sole spheres overlap
-both; stage one (standing on uniform ground) never meets an edge.
+notes). A sole sphere of radius r sunk by d touches both boxes within sqrt(r^2 - (r - d)^2) of a
+patch edge (1.8 mm standing: three contact pairs, one with a slanted normal; docs/drake.md §9);
+stage one (standing on uniform ground) never meets an edge, stage two's walks do.
 
 Contact model: a *discrete* MultibodyPlant (time step `ContactSettings.time_step`, 1 ms by default,
 the controllers' period), point contact, the "lagged" convex approximation of compliant
