@@ -8,8 +8,9 @@ For the first slip onsets of a seeded random sweep sample that varies every dime
   a ratio);
 - the hybrid policy's decision at every control tick of those walks (exact engine), median and
   worst, beside the paper policy's `policy.decide`;
-- the sweep with the oracle and both policies, projected to 10^4 cases on 2 processes from the
-  per-case cost measured here (the README quotes a real 10^4 run).
+- the study itself: `run_sweep` with the oracle and both policies on `--study-cases` cases of the
+  same distribution on 2 processes, timed end to end and extrapolated linearly to 10^4 cases (the
+  README quotes a real 10^4 run).
 
 Medians; the exit status is 0 whether or not a target is met.
 """
@@ -21,6 +22,7 @@ import dataclasses
 import gc
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -30,7 +32,7 @@ from report import Row
 from drake_slip import exact
 from drake_slip.exact import run_exact
 from drake_slip.oracle import recoverability
-from drake_slip.sweep import Span, SweepSpec, case_config
+from drake_slip.sweep import Span, SweepSpec, case_config, run_sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import oracle_brute_force  # noqa: E402  (tests/oracle_brute_force.py)
@@ -41,14 +43,18 @@ TICK_WORST_TARGET_MS = 5.0
 STUDY_TARGET_S = 600.0  # 10^4 cases with the oracle on 2 processes
 
 
-def situations(n: int, seed: int) -> list[tuple]:
-    """(config, t, state, mode) of the first slip onset of random sweep cases, all dimensions varied."""
-    spec = SweepSpec(
+def _spec(n: int, seed: int) -> SweepSpec:
+    """n random cases that vary every dimension (the README's study draws from the same ranges)."""
+    return SweepSpec(
         samples=n, seed=seed, mu=Span(0.02, 0.3), reaction_delay=Span(0, 0.25), max_step=Span(0.1, 0.6),
         patch_length=Span(0.25, 1.0), patch_offset=Span(0.05, 0.24), speed=Span(0.8, 1.2),
         step_length=Span(0.5, 0.7), u_max=Span(0, 0.08), step_model=("paper", "at_rest"),
     )  # fmt: skip
-    out = []
+
+
+def situations(n: int, seed: int) -> list[tuple]:
+    """(config, t, state, mode) of the first slip onset of random sweep cases, all dimensions varied."""
+    spec, out = _spec(n, seed), []
     for case in spec.cases():
         config = case_config(spec, case)
         onsets = run_exact(config).events_of("slip_onset")
@@ -94,11 +100,21 @@ def tick_times(jobs: list[tuple]) -> list[float]:
     return times
 
 
+def study_seconds(n: int, seed: int) -> float:
+    """Wall-clock seconds of the study sweep (the oracle, both policies, 2 processes) on n cases."""
+    spec = dataclasses.replace(_spec(n, seed), policies=("paper", "hybrid"), oracle=True)
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        run_sweep(spec, Path(out) / "study", workers=2, figures=False)
+        return time.perf_counter() - t0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--cases", type=int, default=200, help="random sweep cases (those that slip are timed)")
     parser.add_argument("--brute-force", type=int, default=3, help="cases that need a step timed by brute force")
     parser.add_argument("--tick-cases", type=int, default=40, help="walks whose hybrid decisions are timed")
+    parser.add_argument("--study-cases", type=int, default=400, help="cases of the timed study sweep (2 processes)")
     parser.add_argument("--seed", type=int, default=3)
     args = parser.parse_args(argv)
     jobs = situations(args.cases, args.seed)
@@ -124,14 +140,7 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         engine.run()
         paper_tick.append((time.perf_counter() - t0) / max(engine.ticks_decided, 1))
-    hybrid_case = []
-    for config, *_ in jobs[: args.tick_cases]:
-        hybrid = dataclasses.replace(config, policy=dataclasses.replace(config.policy, strategy="hybrid"))
-        hybrid_case.append(_timed(run_exact, hybrid)[1])
-        hybrid_case[-1] += _timed(run_exact, config)[1]
-    slipped = len(jobs) / args.cases  # cases that slip (the others cost a walk only)
-    per_case = slipped * statistics.mean(lean) + statistics.mean(hybrid_case)
-    study = 1e4 * per_case / 2.0
+    study = 1e4 / args.study_cases * study_seconds(args.study_cases, args.seed)
     med = statistics.median
     needs_ms = med([dt for _, _, dt in needs]) * 1e3 if needs else float("nan")
     rows = [
@@ -147,7 +156,7 @@ def main(argv=None) -> int:
         Row("  worst tick", max(ticks) * 1e3, "ms", f"<= {TICK_WORST_TARGET_MS:g}",
             "PASS" if max(ticks) * 1e3 <= TICK_WORST_TARGET_MS else "MISS"),
         Row("  paper policy per tick (engine included), for scale", med(paper_tick) * 1e3, "ms", "", ""),
-        Row("10^4-case study (oracle + both policies), 2 processes, projected", study, "s",
+        Row(f"10^4-case study, 2 processes (oracle + both policies; {args.study_cases} cases timed)", study, "s",
             f"<= {STUDY_TARGET_S:g}", "PASS" if study <= STUDY_TARGET_S else "MISS"),
     ]  # fmt: skip
     print(report.format_table(rows, lambda r: f"{r.value:.3g}"))

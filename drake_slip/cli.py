@@ -236,6 +236,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="drake",
         help="drake: the Drake diagram; exact: the closed-form hybrid engine (its replay is drawn from the logs)",
     )
+    sim.add_argument(
+        "--model",
+        choices=("lipm", "multibody"),
+        default="lipm",
+        help="lipm: the paper's two-mass LIPM; multibody: the rigid-body biped in Drake's MultibodyPlant (its foot "
+        "slips under Drake's contact, its steps are a swing foot set down)",
+    )
     sim.add_argument("--duration", type=_finite, default=None, help="simulated time [s] (default: the scenario's)")
     sim.add_argument(
         "--mu",
@@ -663,6 +670,8 @@ def _simulate(args) -> int:
         raise UsageError(f"--realtime-rate must be > 0, got {args.realtime_rate}")
     if args.meshcat and args.engine == "exact":
         raise UsageError("--meshcat needs --engine drake (the exact engine runs no Drake diagram to show live)")
+    if args.model == "multibody" and args.engine == "exact":
+        raise UsageError("--model multibody needs --engine drake (the exact engine is the LIPM's closed form)")
     if args.port is not None and not args.meshcat:
         raise UsageError("--port needs --meshcat (it is the port of the live Meshcat server)")
     _check_cost(config.duration, args)
@@ -675,7 +684,14 @@ def _simulate(args) -> int:
         json_files.append(Path(args.json_file))
     check_writable([replay, *figures, *json_files], force=args.force)
     meshcat = _meshcat(args)
-    if args.engine == "exact":
+    if args.model == "multibody":
+        from drake_slip.multibody.biped_builder import run_biped
+
+        if args.meshcat:
+            print(f"Meshcat (live): {meshcat.web_url()}", flush=True)
+        result = run_biped(config, meshcat=meshcat, realtime_rate=args.realtime_rate if args.meshcat else 0.0)
+        html = meshcat.StaticHtml()
+    elif args.engine == "exact":
         from drake_slip.exact import run_exact
         from drake_slip.replay import replay_html
 

@@ -104,13 +104,23 @@ ORACLE_ROWS = (
     "brute force, 1 cm grid, / oracle",
     "hybrid decision per tick",
     "  worst tick",
-    "10^4-case study (oracle + both policies)",
+    "10^4-case study, 2 processes",
 )
 
 
 def test_bench_oracle_prints_its_table():
     """bench_oracle.py on a few cases exits 0 and prints every row with a value, PASS/MISS where targeted."""
-    done = _run(str(BENCHMARKS / "bench_oracle.py"), "--cases", "30", "--brute-force", "1", "--tick-cases", "3")
+    done = _run(
+        str(BENCHMARKS / "bench_oracle.py"),
+        "--cases",
+        "30",
+        "--brute-force",
+        "1",
+        "--tick-cases",
+        "3",
+        "--study-cases",
+        "8",
+    )
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
     for name in ORACLE_ROWS:
