@@ -1,7 +1,7 @@
 """A plain scipy baseline of the Drake diagram's scenario semantics, for benchmarking only.
 
 `run_scipy(config)` simulates a `scenarios.ScenarioConfig` (with a sampled controller) the way
-DRAKE_NOTES 7 timed "scipy solve_ivp RK45, one call per tick, terminal events": between two
+docs/drake.md §7 timed "scipy solve_ivp RK45, one call per tick, terminal events": between two
 control ticks it integrates `hybrid.flow` with `scipy.integrate.solve_ivp` (RK45, rtol 1e-8,
 atol 1e-10, no dense output) over [t_k, t_{k+1}], with one terminal event function per guard of
 the current mode:

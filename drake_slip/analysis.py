@@ -1,6 +1,6 @@
 """Closed-form analysis of the two-mass LIPM under foot slip (paper sections II-IV).
 
-Pure numpy, no Drake. Every formula is the corrected one of MODEL.md; equation numbers are the
+Pure numpy, no Drake. Every formula is the corrected one of docs/model.md; equation numbers are the
 paper's. Every function broadcasts over numpy arrays of states, friction coefficients and times;
 given only scalars it returns Python scalars (or a Region / Mode), and takes a fast path fit for a
 1 kHz control loop.
@@ -11,12 +11,12 @@ foot point [m], a = r1 u_max [m], b = mu z_c [m]. In every mode
     delta_ddot = omega^2 (delta + k + r1 u_r),
 
 with (omega, k) = (omega_n, 0) sticking, (omega_s, +mu z_c) slipping forward and
-(omega_s, -mu z_c) slipping backward (eqs. 2 and 3, MODEL.md 1). Everything about recoverability
+(omega_s, -mu z_c) slipping backward (eqs. 2 and 3, docs/model.md §1). Everything about recoverability
 follows from the divergent margin m = delta + delta_dot/omega + k + r1 u_r [m], which obeys
-m(t) = m(0) exp(omega t) exactly (MODEL.md 2).
+m(t) = m(0) exp(omega t) exactly (docs/model.md §2).
 
 The slip-mode results assume the slip persists; the contact logic at the end of this module says
-when it does not (MODEL.md 1, caveat). A CoP offset u_r must be one the ankle can produce,
+when it does not (docs/model.md §1, caveat). A CoP offset u_r must be one the ankle can produce,
 |u_r| <= u_max: ValueError otherwise (the plant saturates its input instead, hybrid.saturate).
 """
 
@@ -222,7 +222,7 @@ def pivot_offset(p: WalkerParams, mode, mu, u_r=0.0):
 def divergent_margin(delta, delta_dot, p: WalkerParams, mode, mu, u_r=0.0):
     """m = delta + delta_dot/omega + k + r1 u_r [m], the capture point ahead of the pivot.
 
-    m(t) = m(0) exp(omega t) under constant u_r (MODEL.md 2): m > 0 ends moving forward past the
+    m(t) = m(0) exp(omega t) under constant u_r (docs/model.md §2): m > 0 ends moving forward past the
     foot, m < 0 falls back behind it, m = 0 creeps to the saddle.
     """
     if (
@@ -262,7 +262,7 @@ def margins(delta, delta_dot, p: WalkerParams, mode, mu):
 
 
 # ---------------------------------------------------------------------------------------------
-# Regions (Definition 1, Proposition 1; MODEL.md 3.2 and 4)
+# Regions (Definition 1, Proposition 1; docs/model.md §3.2 and §4)
 
 _BLOCK = 1 << 15  # elements per block of the large-array path: keeps temporaries in L2 cache
 
@@ -303,7 +303,7 @@ def classify(delta, delta_dot, p: WalkerParams, mode, mu):
     margins of `margins` (`region_from_margin`). For delta <= 0 (sticking and forward slip) this
     is exactly the paper's Definition 1 (reach C_s = {delta = 0, delta_dot >= 0} in finite time
     with u_r = 0 / some |u_r| <= u_max / none); a point on a line goes to the less safe side. For
-    delta > 0 it is the forward-progress meaning of MODEL.md 4. The slip modes assume the slip
+    delta > 0 it is the forward-progress meaning of docs/model.md §4. The slip modes assume the slip
     persists.
 
     delta [m], delta_dot [m/s], mu [-] broadcast together; mode is a Mode (or a label) or an int
@@ -358,7 +358,7 @@ def _classify_blocked(d: np.ndarray, v: np.ndarray, w: float, k: float, a: float
     return out.reshape(shape)
 
 
-# S-number of each (normal, forward-slip) label pair, MODEL.md 3.4: S1-S5 reach delta_dot -> inf
+# S-number of each (normal, forward-slip) label pair, docs/model.md §3.4: S1-S5 reach delta_dot -> inf
 # right to left, S6 is the parallelogram P1-P3-P4-P2, S7-S9 touch delta_dot = 0 left to right.
 NINE_SET_PAIRS = {
     1: (Region.STABLE, Region.STABLE),
@@ -377,7 +377,7 @@ for _s, (_n, _sl) in NINE_SET_PAIRS.items():
 
 
 def nine_set(delta, delta_dot, p: WalkerParams, mu):
-    """S-number 1..9 of each state: its (normal, forward-slip) label pair (MODEL.md 3.4).
+    """S-number 1..9 of each state: its (normal, forward-slip) label pair (docs/model.md §3.4).
 
     Defined on the whole plane (every pair exists somewhere); compare with other software by the
     pair (NINE_SET_PAIRS), not by the number.
@@ -400,7 +400,7 @@ def s8_exists(p: WalkerParams, mu):
 
 
 # ---------------------------------------------------------------------------------------------
-# Boundary lines and their intersections (eqs. 9, 10, 12, 13; MODEL.md 3.1 and 3.3)
+# Boundary lines and their intersections (eqs. 9, 10, 12, 13; docs/model.md §3.1 and §3.3)
 
 
 def boundary_lines(p: WalkerParams, mu) -> dict:
@@ -426,7 +426,7 @@ def boundary_lines(p: WalkerParams, mu) -> dict:
 
 
 def intersection_points(p: WalkerParams, mu) -> dict:
-    """The points P1..P4 [(m, m/s)] where the normal and forward-slip lines cross (MODEL.md 3.3).
+    """The points P1..P4 [(m, m/s)] where the normal and forward-slip lines cross (docs/model.md §3.3).
 
     P1 = B_sl^rf x B_n^rs, P2 = B_sl^rs x B_n^rs, P3 = B_sl^rf x B_n^rf, P4 = B_sl^rs x B_n^rf
     (the pairing of the printed coordinates; the paper's definition list swaps P1 and P4).
@@ -453,7 +453,7 @@ def intersection_points(p: WalkerParams, mu) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------
-# Solutions and manifolds (eqs. 4, 7, 8, 11; MODEL.md 2)
+# Solutions and manifolds (eqs. 4, 7, 8, 11; docs/model.md §2)
 
 
 def sigma(delta, delta_dot, delta0, delta_dot0, p: WalkerParams, mode, mu, u_r=0.0):
@@ -501,7 +501,7 @@ def _too_long(w, t) -> str:
 
 
 def state_trajectory(x_c, x_c_dot, x_f, x_f_dot, t, p: WalkerParams, mode, mu, u_r=0.0):
-    """Full state (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s] at time t [s] (MODEL.md 1).
+    """Full state (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s] at time t [s] (docs/model.md §1).
 
     x_c_ddot = omega_n^2 (delta + r1 u_r) in every mode; the foot keeps its velocity sticking
     (x_f_dot should then be 0) and follows x_f = x_c - delta slipping. Valid while the mode
@@ -574,7 +574,7 @@ def time_to_safety(delta, delta_dot, p: WalkerParams, mode, mu, u_r=0.0):
 
 
 # ---------------------------------------------------------------------------------------------
-# Control laws (paper section IV.A; MODEL.md 3.5)
+# Control laws (paper section IV.A; docs/model.md §3.5)
 
 
 class TrackingControl(NamedTuple):
@@ -593,7 +593,7 @@ def tracking_control(delta, delta_dot, delta_d, delta_dot_d, p: WalkerParams, mo
            / (2 omega^2 (delta - delta_d) r1) - k / r1.
     Sharing a level set is not enough: x^d must lie ahead on the same branch. With A and A_d the
     divergent margins of x and x^d under u_r0, it is reached iff A_d/A >= 1, after
-    ln(A_d/A)/omega (MODEL.md 3.5). The result is not clipped to u_max.
+    ln(A_d/A)/omega (docs/model.md §3.5). The result is not clipped to u_max.
     """
     p = _params(p)
     mode, mu = _mode(mode), _mu(mu)
@@ -617,7 +617,7 @@ def tracking_control(delta, delta_dot, delta_d, delta_dot_d, p: WalkerParams, mo
 
 
 def min_recovery_control(delta, delta_dot, p: WalkerParams, mode, mu):
-    """The infimum u* [m] of constant ankle controls that recover: u* = -m_rs / r1 (MODEL.md 3.5).
+    """The infimum u* [m] of constant ankle controls that recover: u* = -m_rs / r1 (docs/model.md §3.5).
 
     Any constant u_r > u* reaches safety, u_r = u* only creeps to the saddle. (The paper's
     "minimum admissible control", eq. (14) with x^d = 0, never recovers: erratum 10.) u* <= 0
@@ -627,7 +627,7 @@ def min_recovery_control(delta, delta_dot, p: WalkerParams, mode, mu):
 
 
 def bang_bang_control(m_rs, active, p: WalkerParams, hysteresis: float):
-    """Bang-bang ankle control with hysteresis: (u_r [m], active) (paper IV.A.2, MODEL.md 3.5).
+    """Bang-bang ankle control with hysteresis: (u_r [m], active) (paper IV.A.2, docs/model.md §3.5).
 
     Switches u_max on when the state is not stable (m_rs <= 0) and off only once m_rs exceeds
     `hysteresis` [m]; releasing exactly on B^rs would leave the state on the separatrix.
@@ -649,7 +649,7 @@ def bang_bang_control(m_rs, active, p: WalkerParams, hysteresis: float):
 
 
 # ---------------------------------------------------------------------------------------------
-# Recovery steps (paper IV.A.3; MODEL.md 3.6, 3.7)
+# Recovery steps (paper IV.A.3; docs/model.md §3.6, §3.7)
 
 
 def recovery_step(delta, delta_dot, p: WalkerParams, mode, mu, margin=0.0, target="rs"):
@@ -696,7 +696,7 @@ def _step_terms(delta, delta_dot, p, mode, mu, u_r, margin, target):
 def step_after_delay(delta, delta_dot, t, p: WalkerParams, mode, mu, u_r=0.0, margin=0.0, target="rs"):
     """Required step x_st(t) [m] when it lands t >= 0 [s] later while a constant u_r acts meanwhile.
 
-    x_st(t) = r1 u_r + (x_st(0) - r1 u_r) exp(omega t) (MODEL.md 3.7): it grows iff the state is
+    x_st(t) = r1 u_r + (x_st(0) - r1 u_r) exp(omega t) (docs/model.md §3.7): it grows iff the state is
     falling under u_r, with e-folding time 1/omega_n = 0.32 s sticking but 1/omega_s = 0.085 s
     slipping, so the step is best taken at once. Where the step leaves the float range it is
     +inf (no leg is that long) or -inf (no step is needed), never NaN.
@@ -781,7 +781,7 @@ def latest_step_time(delta, delta_dot, p: WalkerParams, mode, mu, *, max_step, u
 
 
 # ---------------------------------------------------------------------------------------------
-# Contact logic (MODEL.md 1): the pure functions the plant's guards and flows call
+# Contact logic (docs/model.md §1): the pure functions the plant's guards and flows call
 
 
 def friction_cone_margin(delta, u_r, p: WalkerParams, mu):
@@ -799,7 +799,7 @@ def friction_cone_margin(delta, u_r, p: WalkerParams, mu):
 
 
 def mode_at_rest(delta, u_r, p: WalkerParams, mu):
-    """Contact mode of a foot at rest (slip onset, or the end of a slip; MODEL.md 1 table).
+    """Contact mode of a foot at rest (slip onset, or the end of a slip; docs/model.md §1 table).
 
     STICK inside the cone; SLIP_FORWARD if delta + r1 u_r < -r1 mu z_c (CoM far behind, heel
     strike); SLIP_BACKWARD if delta + r1 u_r > r1 mu z_c (CoM far ahead, push-off). A Mode for
@@ -825,7 +825,7 @@ def mode_at_rest(delta, u_r, p: WalkerParams, mu):
 
 
 def com_acceleration(delta, u_r, p: WalkerParams):
-    """x_c_ddot = omega_n^2 (delta + r1 u_r) [m/s^2], in every contact mode (MODEL.md 1)."""
+    """x_c_ddot = omega_n^2 (delta + r1 u_r) [m/s^2], in every contact mode (docs/model.md §1)."""
     if _scalars(delta, u_r) and type(p) is WalkerParams and -p.u_max <= u_r <= p.u_max:
         acc = p.g / p.z_c * (delta + p.r1 * u_r)
         if acc - acc == 0.0:

@@ -19,7 +19,7 @@ from drake_slip.validation import require_finite, require_positive
 from drake_slip.walking import GaitSpec
 
 INTEGRATOR = "runge_kutta3"  # cheapest accurate scheme for these smooth per-mode linear flows
-DEFAULT_ACCURACY = 1e-7  # integrator and context accuracy: event times to ~3e-8 s (DRAKE_NOTES 1)
+DEFAULT_ACCURACY = 1e-7  # integrator and context accuracy: event times to ~3e-8 s (docs/drake.md §1)
 DEFAULT_MAX_STEP = 0.01  # [s]
 
 

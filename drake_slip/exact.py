@@ -3,7 +3,7 @@
 `run_exact(config)` returns the same `SimulationResult` as `scenarios.run_scenario(config)` (events,
 summary, outcome, JSON), computed without Drake. Between control ticks the contact mode, the held
 CoP offset u and the friction coefficient under the foot are constant, so the state follows the
-closed form of `analysis.state_trajectory` (MODEL.md 2) exactly, and every guard of the plant is
+closed form of `analysis.state_trajectory` (docs/model.md §2) exactly, and every guard of the plant is
 solved for its crossing time:
 
 - slip onset (sticking): |delta + r1 u| reaches r1 mu z_c, a quadratic in exp(omega_n t);
@@ -18,7 +18,7 @@ solved for its crossing time:
 Every decision and reset is the project's own pure function, called as the Drake systems call it:
 `policy.decide` at each tick, `hybrid.saturate`, `hybrid.step_reset`, `hybrid.slip_end_reset`,
 `hybrid.slip_direction`, `analysis.mode_at_rest`, `walking.regulating_landing`. The tick logic is
-the plant's `_on_sample` (all updates at one instant see the pre-update state, DRAKE_NOTES 2) and
+the plant's `_on_sample` (all updates at one instant see the pre-update state, docs/drake.md §2) and
 the witness handlers are `_on_slip_onset`, `_on_slip_end` and `_on_touchdown`: all of them call
 the event rules of `drake_slip.hybrid` (`sample`, `start_slip`, `end_slip`, `take_step`) that this
 engine calls, and both build their result with `result.result_from_records`.
@@ -45,13 +45,13 @@ Timing conventions, chosen to match the Drake diagram:
 
 Speed: a quiescent stretch (no controller action: stable, bang-bang off, u = 0, no step, no
 tracking law; or open loop) provably repeats the same decision at every tick until the next event,
-because the divergent margin obeys m(t) = m(0) exp(omega t) (MODEL.md 2) and so keeps its sign.
+because the divergent margin obeys m(t) = m(0) exp(omega t) (docs/model.md §2) and so keeps its sign.
 Such stretches are jumped over in one closed-form step, their ticks logged with one vectorized
 `analysis.state_trajectory` call; `coast=False` calls `decide` at every tick instead (same result).
 
 Logs ('state', 'contact_mode', 'applied_cop_offset', 'region', as `result.build_result` makes
 them): one sample per tick with the values *after* that tick's updates (the held u from then on;
-Drake's loggers show the value before the update, DRAKE_NOTES 0.9), the states just before and
+Drake's loggers show the value before the update, docs/drake.md §0.9), the states just before and
 just after every event (two samples at one time), one sample where a sliding foot crosses a patch
 edge, and one at the end. Memory is bounded: beyond `LOG_SAMPLES_MAX` samples the tick samples are
 thinned evenly (every 2nd, 4th, ...), keeping every event's samples, the first and the last.
@@ -97,7 +97,7 @@ _ONSET, _SLIP_END, _TOUCHDOWN, _REACH, _EDGE = "onset", "slip_end", "touchdown",
 class _Flow:
     """The state at time tau [s] after `x` under a constant mode, CoP offset u [m] and mu [-].
 
-    The formulas are those of `analysis.state_trajectory` (MODEL.md 1-2), on plain floats; a
+    The formulas are those of `analysis.state_trajectory` (docs/model.md §1-§2), on plain floats; a
     sticking foot keeps x_f and x_f_dot exactly, as the plant's integrator does (its derivatives
     are exactly 0 there).
     """
@@ -176,7 +176,7 @@ class _Flow:
 
     def crossings(self, level: float) -> list[tuple[float, float]]:
         """Every time tau [s] (any sign) where delta(tau) = level [m], with the sign of delta_dot
-        there: P y^2 - (level + c) y + Q = 0 in y = exp(omega tau) (MODEL.md 2), sorted."""
+        there: P y^2 - (level + c) y + Q = 0 in y = exp(omega tau) (docs/model.md §2), sorted."""
         L, P, Q = level + self.c, self.P, self.Q
         if P == 0.0:
             ys = (Q / L,) if L != 0.0 else ()

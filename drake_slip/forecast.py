@@ -1,7 +1,7 @@
 """When and where the first recovery step must land, forecast in closed form from a slip onset.
 
-The slip-mode regions and the step growth of MODEL.md 3.7 assume that the slip persists on one
-friction coefficient. A real slide ends (MODEL.md 1, the slip-end verdict) or carries the foot off
+The slip-mode regions and the step growth of docs/model.md §3.7 assume that the slip persists on one
+friction coefficient. A real slide ends (docs/model.md §1, the slip-end verdict) or carries the foot off
 the patch onto other ground, and the controller reacts to each change: its reaction-delay clock
 restarts whenever the state stops being fall-prone. `forecast_first_step` follows all of that. From
 the state at time t it runs the exact engine's closed-form flows and event times (`drake_slip.exact`:
@@ -13,7 +13,7 @@ say: the ankle holds u_r until the next tick and the controller's memory is fres
 
 Between events most ticks provably repeat the previous decision: a fall-prone state under u_max
 stays fall-prone (its divergent margin under u_max, m(u_max)(t) = m(u_max)(0) exp(omega t), keeps
-its sign, MODEL.md 2) and a stable state under u_r = 0 stays stable; the contact mode and mu do not
+its sign, docs/model.md §2) and a stable state under u_r = 0 stays stable; the contact mode and mu do not
 change before the next event. Those ticks are jumped over, so a forecast costs a few closed-form
 evaluations per event rather than one decision per millisecond (`every_tick=True` decides at every
 tick: the same forecast).

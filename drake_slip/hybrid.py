@@ -2,7 +2,7 @@
 
 The Drake plant (`systems.plant`) only unpacks its Context and calls these, so any other engine
 that calls them has the same semantics. Scalars only: these run inside the simulation loop.
-Derivations: MODEL.md section 1.
+Derivations: docs/model.md §1.
 """
 
 from __future__ import annotations
@@ -123,7 +123,7 @@ def saturate(u_r: float, p: WalkerParams) -> float:
 
 
 def flow(x: WalkerState, u_r: float, p: WalkerParams, mode: Mode, mu: float) -> tuple[float, float, float, float]:
-    """Time derivative of the state in a contact mode (MODEL.md 1; analysis.com_acceleration
+    """Time derivative of the state in a contact mode (docs/model.md §1; analysis.com_acceleration
     and analysis.foot_acceleration)."""
     delta = x.x_c - x.x_f
     acc_f = analysis.foot_acceleration(delta, u_r, p, mode, mu)

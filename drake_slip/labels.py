@@ -14,7 +14,7 @@ def spelling(name: str) -> str:
 
 
 class Mode(enum.IntEnum):
-    """Contact mode of the stance foot (MODEL.md section 1)."""
+    """Contact mode of the stance foot (docs/model.md §1)."""
 
     STICK = 0  # foot at rest, inside the friction cone
     SLIP_FORWARD = 1  # foot sliding forward, x_f_dot > 0
@@ -42,7 +42,7 @@ class Mode(enum.IntEnum):
 
 
 class Region(enum.IntEnum):
-    """Recoverability region of a state in one contact mode (paper Definition 1, MODEL.md 3.2)."""
+    """Recoverability region of a state in one contact mode (paper Definition 1, docs/model.md §3.2)."""
 
     STABLE = 0  # reaches safety with u_r = 0
     RECOVERABLE = 1  # needs the ankle (bang-bang u_max), no step

@@ -17,7 +17,7 @@ from drake_slip.validation import real_array, require_finite, require_nonnegativ
 
 @dataclass(frozen=True, kw_only=True)
 class WalkerParams:
-    """The two-mass LIPM of the paper, section II (MODEL.md section 1).
+    """The two-mass LIPM of the paper, section II (docs/model.md §1).
 
     m1 is the body (CoM) mass at constant height z_c, m2 the foot/lower-leg mass on the ground.
     u_max bounds the CoP offset u_r = x_f - u produced by the ankle torque, |u_r| <= u_max.

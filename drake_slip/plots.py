@@ -110,7 +110,7 @@ def _event_style(kind: str) -> tuple[str, str, str]:
 
 _DELTA_LABEL = r"$\delta = x_c - x_f$ [m]"
 _DELTA_DOT_LABEL = r"$\dot\delta$ [m/s]"
-_TABLE_DELAYS = (0.0, 0.05, 0.1, 0.2)  # [s], the delays of the MODEL.md 3.7 table
+_TABLE_DELAYS = (0.0, 0.05, 0.1, 0.2)  # [s], the delays of the docs/model.md §3.7 table
 
 
 # ---------------------------------------------------------------------------------------------
@@ -155,11 +155,11 @@ class NineSetArtists(NamedTuple):
 
 
 class StepGrowthArtists(NamedTuple):
-    """What `plot_step_growth` drew (MODEL.md 3.7, the closed form behind Fig. 5's claim)."""
+    """What `plot_step_growth` drew (docs/model.md §3.7, the closed form behind Fig. 5's claim)."""
 
     ax: object
     curves: dict  # (Mode, u_pre [m]) -> Line2D of x_st(t)
-    marks: dict  # (Mode, u_pre [m]) -> Line2D markers at the MODEL.md 3.7 table delays
+    marks: dict  # (Mode, u_pre [m]) -> Line2D markers at the docs/model.md §3.7 table delays
     legend: object
 
 
@@ -614,7 +614,7 @@ def plot_regions(
     Green R^s (reaches C_s with u_r = 0), yellow R^r (needs the ankle, Proposition 1: u_max),
     red R^f (needs a step), as exact polygons of `analysis.classify`'s half-planes clipped to the
     view; B^rs (eqs. 10, 13) and B^rf (eqs. 9, 12) as Line2D with gid 'B_n^rs', 'B_sl^rf', ...
-    Works for 'stick', 'slip-forward' and 'slip-backward' (lines slb_rs, slb_rf, MODEL.md 3.1).
+    Works for 'stick', 'slip-forward' and 'slip-backward' (lines slb_rs, slb_rf, docs/model.md §3.1).
     mu [-]; xlim [m], ylim [m/s].
     """
     p, mu, mode = _params(p), _mu(mu), Mode.parse(mode)
@@ -682,7 +682,7 @@ def plot_nine_sets(
 ) -> NineSetArtists:
     """Both modes' boundary lines overlaid, their crossings P1..P4 and the sets S1..S9 (paper Fig. 4).
 
-    S_k is the (normal, forward-slip) label pair of `analysis.NINE_SET_PAIRS` (MODEL.md 3.4), filled
+    S_k is the (normal, forward-slip) label pair of `analysis.NINE_SET_PAIRS` (docs/model.md §3.4), filled
     with the mean of the two region colours and labelled at a point inside it in the second
     quadrant (checked with `analysis.nine_set`). The points use the corrected pairing of
     `analysis.intersection_points` (P1 = B_sl^rf x B_n^rs, ..., erratum 7). When
@@ -806,11 +806,11 @@ def plot_step_growth(
     legend: bool = True,
     title=True,
 ) -> StepGrowthArtists:
-    """Required recovery step x_st(t) [m] against the reaction delay t [s] (MODEL.md 3.7; paper IV.A.3, Fig. 5).
+    """Required recovery step x_st(t) [m] against the reaction delay t [s] (docs/model.md §3.7; paper IV.A.3, Fig. 5).
 
     x_st(t) = r1 u_pre + (x_st(0) - r1 u_pre) exp(omega t) from `analysis.step_after_delay`, for
     each mode and each constant ankle offset u_pre [m] held during the delay (default 0 and
-    u_max). Markers at t = 0, 0.05, 0.1, 0.2 s, the delays of the MODEL.md table for the state
+    u_max). Markers at t = 0, 0.05, 0.1, 0.2 s, the delays of the docs/model.md table for the state
     (-0.40 m, 0.50 m/s). The e-folding times 1/omega_n = 0.32 s and 1/omega_s = 0.085 s show why
     the step is taken at once.
     """
@@ -860,7 +860,8 @@ def plot_step_growth(
 def progression_difference(
     p: WalkerParams, mu: float, state, d_delta0: float, *, mode=Mode.SLIP_FORWARD, u_r0: float = 0.0, n: int = 400
 ):
-    """Delta delta(delta_dot) = delta_{x0+Dx0} - delta_{x0} [m] between two manifolds (paper Fig. 5, MODEL.md 3.7).
+    """Delta delta(delta_dot) = delta_{x0+Dx0} - delta_{x0} [m] between two manifolds (paper Fig. 5,
+    docs/model.md §3.7).
 
     Both trajectories (from x0 = state and from x0 + (d_delta0, 0)) are computed in closed form
     (`analysis.trajectory`) up to their turning point delta_dot = 0, and their delta [m] compared
@@ -909,7 +910,7 @@ def plot_progression_difference(
 ) -> ProgressionArtists:
     """Progression difference Delta delta [m] against delta_dot [m/s] for step lengths Delta delta_0 (paper Fig. 5).
 
-    Delta delta = delta_{x0+Dx0} - delta_{x0} (the corrected sign, MODEL.md 3.7) from the two
+    Delta delta = delta_{x0+Dx0} - delta_{x0} (the corrected sign, docs/model.md §3.7) from the two
     closed-form trajectories (lines), with the paper's square-root formula as markers. It
     decreases with delta_dot and delta_dot decreases with time in R_sl^f, so the step needed
     grows from Delta delta_0 as the walker waits: take the recovery step at once. The default
@@ -1377,7 +1378,7 @@ def paper_figures(p: WalkerParams | None = None, mu: float = 0.15, dpi: float = 
     fig2 manifolds (normal above, forward slip below), fig3 regions (normal above, forward slip
     below) and the backward-slip regions (not in the paper), fig4 the nine sets, fig5 the
     progression difference (the paper's Fig. 5) and the step growth with delay for the state
-    (-0.40 m, 0.50 m/s) of the MODEL.md 3.7 table. mu [-] is the friction of the slip figures.
+    (-0.40 m, 0.50 m/s) of the docs/model.md §3.7 table. mu [-] is the friction of the slip figures.
     No Drake.
     """
     p, mu = _params(p), _mu(mu)
@@ -1454,7 +1455,7 @@ class SlipVerdictArtists(NamedTuple):
 
 def plot_slip_verdict(p: WalkerParams, mu: float, foot_speed: float, ax=None, *, xlim=(-0.35, 0.05),
                       ylim=(-0.3, 1.2), n=25, legend=True, title=True) -> SlipVerdictArtists:  # fmt: skip
-    """Where the forward-slip verdict holds for a foot sliding at foot_speed [m/s] (MODEL.md 1 caveat):
+    """Where the forward-slip verdict holds for a foot sliding at foot_speed [m/s] (docs/model.md §1 caveat):
     grey where the slip-mode label equals the hybrid model's outcome, red where the slip ends too
     soon and the label is wrong; the forward-slip boundary lines drawn over it. Costs n^2 hybrid runs."""
     from matplotlib.patches import Patch

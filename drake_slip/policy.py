@@ -111,7 +111,7 @@ def decide(
     stable: the tracking law (14)/(15) toward policy.desired_state, used only when it reaches
     the target, clipped to u_max (else u_r = 0); recoverable: bang-bang u_max with hysteresis;
     fall-prone: u_max and, after the reaction delay, a recovery step at the placement of
-    MODEL.md 3.6 plus the margin; a state still fall-prone after a (clipped) step gets its next
+    docs/model.md §3.6 plus the margin; a state still fall-prone after a (clipped) step gets its next
     step no sooner than policy.min_step_interval later.
     """
     # One cheap chained test per control tick; a wrong object would otherwise fail deep inside with an

@@ -18,7 +18,7 @@ STEP_EVENTS = (EventKind.HEEL_STRIKE, EventKind.RECOVERY_STEP)
 
 @dataclass
 class SimulationResult:
-    """What one run produced. `to_dict()` is the JSON schema of DESIGN.md."""
+    """What one run produced. `to_dict()` is the JSON schema of docs/outputs.md."""
 
     scenario: str
     outcome: str  # "recovered" | "fell" | "walking"

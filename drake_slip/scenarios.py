@@ -2,7 +2,7 @@
 
 Every scenario is a `ScenarioConfig`; `run_scenario(name, **overrides)` replaces any of its
 fields (and `mu`, `patch` its slippery patch), builds the diagram with `diagram.build_diagram`,
-simulates and returns a `SimulationResult` whose `to_dict()` is the JSON of DESIGN.md.
+simulates and returns a `SimulationResult` whose `to_dict()` is the JSON of docs/outputs.md.
 """
 
 from __future__ import annotations

@@ -1216,7 +1216,7 @@ def _run_local(spec, todo, chunk_cases, finished, workers: int, max_pending: int
     """`_run_on` a pool of `workers` forked local processes, which die with this process."""
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(todo)),
-        mp_context=multiprocessing.get_context("fork"),  # pydrake forks fine (DRAKE_NOTES 6)
+        mp_context=multiprocessing.get_context("fork"),  # pydrake forks fine (docs/drake.md §6)
         initializer=_init_worker,
         initargs=(os.getpid(), lock_fd),
     )

@@ -1,5 +1,5 @@
 """When does the slip-mode verdict hold? The slip-mode regions assume the slip persists; the foot's
-velocity is not part of (delta, delta_dot), and most slips end (MODEL.md 1, caveat; erratum 14).
+velocity is not part of (delta, delta_dot), and most slips end (docs/model.md §1, caveat; erratum 14).
 
 Given a state (delta, delta_dot) with the foot sliding at x_f_dot, `slip_verdict` says when the
 slide stops under a constant ankle input (closed form), what the true hybrid outcome is (the exact
@@ -113,7 +113,7 @@ def _hybrid_progress(delta, delta_dot, x_f_dot, p: WalkerParams, mu: float, u_r:
 def slip_verdict(delta, delta_dot, x_f_dot, p: WalkerParams, mu) -> SlipVerdict:
     """The slip-mode label of (delta [m], delta_dot [m/s]) against the hybrid model's outcome for a
     foot sliding at x_f_dot [m/s] on ground of friction mu: stable if it progresses with u_r = 0,
-    recoverable if only with u_max, fall_prone otherwise (MODEL.md 3.2, with the slip allowed to end)."""
+    recoverable if only with u_max, fall_prone otherwise (docs/model.md §3.2, with the slip allowed to end)."""
     if not isinstance(p, WalkerParams):
         raise ValueError(f"p must be a WalkerParams, got {type(p).__name__}")
     delta, delta_dot = require_finite("delta", delta), _speed("delta_dot", delta_dot)
@@ -133,7 +133,7 @@ def slip_verdict(delta, delta_dot, x_f_dot, p: WalkerParams, mu) -> SlipVerdict:
 def min_foot_speed(delta, delta_dot, p: WalkerParams, mu, *, direction=1.0, v_max=5.0, tol=1e-4) -> float:
     """Slowest foot speed [m/s] (sliding in `direction`) for which the slip-mode verdict holds; inf
     if not even v_max does. Bisection on slip_verdict(...).holds, which is monotone in the speed
-    for the states of MODEL.md 1's table (a faster slide lasts longer)."""
+    for the states of docs/model.md §1's table (a faster slide lasts longer)."""
     v_max, tol = require_positive("v_max", v_max), require_positive("tol", tol)
     if v_max > SPEED_LIMIT:
         raise ValueError(f"v_max must be <= {SPEED_LIMIT:g} m/s (see slip_verdict), got {v_max}")

@@ -10,7 +10,7 @@ Very little patch ahead and the foot stops so soon that the ankle alone may do (
 the curves). Just short of the long-patch regime the foot reaches the grippy ground so fast that
 the slip-mode verdict there says stable, the controller's clock stops, and the walker falls
 before it steps again (marked x): a limit of reacting to the persisting-slip verdict. The paper's
-closed form (MODEL.md 3.7, the slip persists) gives the long-patch answer for all.
+closed form (docs/model.md §3.7, the slip persists) gives the long-patch answer for all.
 
 Writes forecast_patch_end.csv and forecast_patch_end.png into --out.
 

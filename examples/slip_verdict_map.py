@@ -2,7 +2,7 @@
 
 The slip-mode regions assume the slip persists; a slow slide ends (the foot sticks) and the
 normal-mode physics takes over. Red cells: the slip-mode label differs from the hybrid model's
-outcome (drake_slip.verdict, the exact hybrid engine). MODEL.md 1 lists such S8 states.
+outcome (drake_slip.verdict, the exact hybrid engine). docs/model.md §1 lists such S8 states.
 
 Writes slip_verdict_map.png into --out (default drake_slip_out/slip_verdict_map), never over an
 existing file without --force.

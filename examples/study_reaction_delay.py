@@ -3,9 +3,9 @@ reaction delay, with a limited recovery step? Simulated (Drake) against the clos
 
 For each (mu, delay) the Drake diagram runs paper-example with that patch friction, reaction
 delay and a maximum recovery step; the prediction is analysis.one_step_recoverable for the state
-at slip onset, with u_max applied during the delay (MODEL.md 3.7). Writes a CSV table and a map.
+at slip onset, with u_max applied during the delay (docs/model.md §3.7). Writes a CSV table and a map.
 
-The prediction assumes the slip persists (the slip-mode regions do; MODEL.md 1, caveat). Where
+The prediction assumes the slip persists (the slip-mode regions do; docs/model.md §1, caveat). Where
 the simulation recovers although the prediction says a single step cannot, the foot stopped
 sliding in time and the normal-mode verdict took over: exactly the gap that study shows.
 

@@ -1,7 +1,7 @@
 """Independent brute force for the two-mass LIPM: Newton-Euler right-hand side and a vectorized RK4.
 
-Nothing here imports drake_slip.analysis. The right-hand side is the force balance of MODEL.md
-section 1, eliminated by hand below; the integrator is a fixed-step classical RK4 over all states
+Nothing here imports drake_slip.analysis. The right-hand side is the force balance of docs/model.md
+§1, eliminated by hand below; the integrator is a fixed-step classical RK4 over all states
 at once, with per-trajectory event bookkeeping (C_s entry, forward progress, falling back).
 
 Step size. All contact modes are affine, delta_ddot = lam (delta + c) with lam > 0. RK4 applied to
@@ -22,11 +22,11 @@ from drake_slip.labels import Mode
 
 H = 0.02  # omega * dt of the grid integrator [-] (see the module docstring)
 T_MAX_H = 25.0  # horizon in units of 1/omega: a margin of 1e-10 m grows past 2 m within it (e^25 = 7e10)
-ESCAPE = 2.0  # |delta| [m] at which an outcome is final (MODEL.md 6 uses +2 m); >> every pivot |c|
+ESCAPE = 2.0  # |delta| [m] at which an outcome is final (docs/model.md §6 uses +2 m); >> every pivot |c|
 
 
 def newton_euler(delta, u_r, p, mode: Mode, mu):
-    """(x_c_ddot [m/s^2], x_f_ddot [m/s^2], F_x [N]) from the force balance of MODEL.md section 1.
+    """(x_c_ddot [m/s^2], x_f_ddot [m/s^2], F_x [N]) from the force balance of docs/model.md §1.
 
     m1:  m1 x_c_ddot = F_leg_x,  0 = F_leg_z - m1 g
     leg: z_c F_leg_x = delta F_leg_z - tau                    (massless, moments about the ankle)

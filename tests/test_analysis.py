@@ -1,9 +1,9 @@
-"""Verification of the closed-form analysis layer (drake_slip.analysis) against MODEL.md and brute force.
+"""Verification of the closed-form analysis layer (drake_slip.analysis) against docs/model.md and brute force.
 
-The reference is never analysis.py itself: expected values are MODEL.md's formulas written out here,
-or numerical integration (tests/brute_force.py: a Newton-Euler right-hand side from MODEL.md
-section 1, a vectorized RK4 over whole grids, and scipy's DOP853 with events for single
-trajectories). Slip-mode results assume the slip persists (MODEL.md section 1, caveat), so the
+The reference is never analysis.py itself: expected values are docs/model.md's formulas written out here,
+or numerical integration (tests/brute_force.py: a Newton-Euler right-hand side from docs/model.md
+§1, a vectorized RK4 over whole grids, and scipy's DOP853 with events for single
+trajectories). Slip-mode results assume the slip persists (docs/model.md §1, caveat), so the
 brute force holds the contact mode fixed.
 """
 
@@ -34,13 +34,13 @@ STABLE, RECOVERABLE, FALL_PRONE = int(Region.STABLE), int(Region.RECOVERABLE), i
 # the largest entry, so 1e-11 relative to the force or acceleration scale is ~100x headroom.
 NE_RTOL = 1e-11
 # DOP853 at rtol = atol = 1e-13 over 1 s of e^(omega_s t) ~ 1e5 growth: measured worst error 3e-12
-# relative to the trajectory's sup norm; MODEL.md 6 reports agreement to 1e-9.
+# relative to the trajectory's sup norm; docs/model.md §6 reports agreement to 1e-9.
 TRAJ_RTOL = 1e-9
 # sigma is a difference of squares of size omega^2 (delta + c)^2 + delta_dot^2: the same relative error.
 SIGMA_RTOL = 1e-9
 # Region band [m, margin units]: RK4 keeps the stable manifold invariant exactly (brute_force
 # docstring), so only round-off (~1e-16 m per step, a few thousand steps) can flip a decision.
-# MODEL.md 6 finds the disagreement band at |margin| <~ 1e-13 m; 1e-10 is a safe exclusion.
+# docs/model.md §6 finds the disagreement band at |margin| <~ 1e-13 m; 1e-10 is a safe exclusion.
 BAND = 1e-10
 NEAR = 1e-8  # states are placed this far [m, margin units] on both sides of every line: 100 x BAND
 # Closed-form coordinates and lines: a handful of float operations on O(1) numbers.
@@ -51,7 +51,7 @@ EPS = 1e-7
 # Bisection on the brute-force outcome: bracket width / 2^iterations, plus the band.
 BISECT_ITERS = 25
 BISECT_TOL = 1e-6
-# The printed table of MODEL.md 3.7 has three decimals: rounding error 5e-4.
+# The printed table of docs/model.md §3.7 has three decimals: rounding error 5e-4.
 TABLE_TOL = 1e-3
 # Event times of DOP853 (rtol 1e-12) versus the closed forms [s]: the brief's 1e-7 s.
 TIME_TOL = 1e-7
@@ -66,22 +66,22 @@ def _mode_id(mode):
     return mode.label
 
 
-# --- MODEL.md formulas written out (the ground truth) -------------------------------------------
+# --- docs/model.md formulas written out (the ground truth) -------------------------------------------
 
 
 def model_omega(p, mode):
-    """omega_n = sqrt(g/z_c) sticking, omega_s = sqrt(r2 g/z_c) slipping (MODEL.md 1)."""
+    """omega_n = sqrt(g/z_c) sticking, omega_s = sqrt(r2 g/z_c) slipping (docs/model.md §1)."""
     r2 = (p.m1 + p.m2) / p.m2
     return math.sqrt(p.g / p.z_c) if mode is Mode.STICK else math.sqrt(r2 * p.g / p.z_c)
 
 
 def model_k(p, mode, mu):
-    """k = 0 sticking, +mu z_c forward slip, -mu z_c backward slip (MODEL.md 2)."""
+    """k = 0 sticking, +mu z_c forward slip, -mu z_c backward slip (docs/model.md §2)."""
     return {Mode.STICK: 0.0, Mode.SLIP_FORWARD: mu * p.z_c, Mode.SLIP_BACKWARD: -mu * p.z_c}[mode]
 
 
 def model_margin(d, v, p, mode, mu, u_r=0.0):
-    """m = delta + delta_dot/omega + k + r1 u_r (MODEL.md 2)."""
+    """m = delta + delta_dot/omega + k + r1 u_r (docs/model.md §2)."""
     r1 = (p.m1 + p.m2) / p.m1
     return d + v / model_omega(p, mode) + model_k(p, mode, mu) + r1 * u_r
 
@@ -142,7 +142,7 @@ def ivp_delta(d0, v0, p, mode, mu, u_r, t_end, events=()):
 
 
 def _newton_euler_solve(delta, u_r, p, mode, mu):
-    """Solve the linear system of MODEL.md 1: unknowns (x_c_ddot, x_f_ddot, F_leg_x, F_leg_z, tau, F_z, F_x)."""
+    """Solve the linear system of docs/model.md §1: unknowns (x_c_ddot, x_f_ddot, F_leg_x, F_leg_z, tau, F_z, F_x)."""
     M = np.zeros((7, 7))
     b = np.zeros(7)
     M[0, [0, 2]] = p.m1, -1.0  # m1 x_c_ddot = F_leg_x
@@ -274,7 +274,7 @@ def test_sigma_vanishes_along_trajectories(mode, mu):
 @pytest.mark.parametrize("mu", MUS)
 @pytest.mark.parametrize("mode", MODES, ids=_mode_id)
 def test_classify_matches_forward_progress_brute_force(mode, mu):
-    """classify equals the whole-plane forward-progress outcome of u_r = 0 and u_r = u_max (MODEL.md 4)."""
+    """classify equals the whole-plane forward-progress outcome of u_r = 0 and u_r = u_max (docs/model.md §4)."""
     rng = np.random.default_rng(4)
     w = model_omega(P, mode)
     d, v = plane_grid(w, 61)
@@ -314,7 +314,7 @@ def test_classify_matches_literal_cs_reachability_in_q2(mode, mu):
     assert bad.sum() == 0, f"{bad.sum()} mismatches out of {(~band).sum()} Q2 states outside |margin| < {BAND}"
     assert set(expected[~band]) == {STABLE, RECOVERABLE, FALL_PRONE}
     assert q2.sum() > 200
-    # The one exception of MODEL.md 3.2: (0, 0) sticking is in C_s at t = 0 but labelled recoverable.
+    # The one exception of docs/model.md §3.2: (0, 0) sticking is in C_s at t = 0 but labelled recoverable.
     if mode is Mode.STICK:
         assert analysis.classify(0.0, 0.0, P, mode, mu) is Region.RECOVERABLE
     # A saddle (exactly on its line, it only creeps there) goes to the less safe side.
@@ -384,7 +384,7 @@ def test_proposition1_random_controls_never_recover_fall_prone_states(mode, mu):
 
 
 def _model_points(p, mu):
-    """P1..P4 as printed in MODEL.md 3.3."""
+    """P1..P4 as printed in docs/model.md §3.3."""
     wn = math.sqrt(p.g / p.z_c)
     ws = math.sqrt((p.m1 + p.m2) / p.m2 * p.g / p.z_c)
     r_w = ws / (ws - wn)
@@ -403,7 +403,7 @@ POINT_LINES = {"P1": ("sl_rf", "n_rs"), "P2": ("sl_rs", "n_rs"), "P3": ("sl_rf",
 
 @pytest.mark.parametrize("mu", (0.15, 0.04, 0.3, 0.01))
 def test_intersection_points_lie_on_their_lines_and_match_model(mu):
-    """P1..P4 lie on their two boundary lines (MODEL.md pairing), equal MODEL.md 3.3, P1-P3 in open Q2."""
+    """P1..P4 lie on their two boundary lines (docs/model.md pairing), equal docs/model.md §3.3, P1-P3 in open Q2."""
     pts = analysis.intersection_points(P, mu)
     lines = analysis.boundary_lines(P, mu)
     model = _model_points(P, mu)
@@ -435,7 +435,8 @@ def test_p4_height_sign_follows_mu_z_c_minus_r1_u_max():
 
 @pytest.mark.parametrize("mu", (0.15, 0.04, 0.0))
 def test_boundary_lines_match_model_table(mu):
-    """boundary_lines equal MODEL.md 3.1: delta_dot + omega delta = rhs, slope -omega, and the delta-intercepts."""
+    """boundary_lines equal docs/model.md §3.1: delta_dot + omega delta = rhs, slope -omega, and the
+    delta-intercepts."""
     wn, ws = model_omega(P, Mode.STICK), model_omega(P, Mode.SLIP_FORWARD)
     b, a = mu * P.z_c, A_MAX
     table = {  # name: (omega, right-hand side, delta-intercept)
@@ -475,7 +476,8 @@ def _cells_along(line_positions, right_end):
 
 @pytest.mark.parametrize("mu", MUS)
 def test_nine_set_numbering_geometry(mu):
-    """S1..S5 right to left at large delta_dot, S6 holds the P-centroid, S7..S9 along delta_dot = 0+ (MODEL 3.4)."""
+    """S1..S5 right to left at large delta_dot, S6 holds the P-centroid, S7..S9 along delta_dot = 0+
+    (docs/model.md §3.4)."""
     assert {s: (_LETTER[n], _LETTER[sl]) for s, (n, sl) in MODEL_NINE_TABLE.items()} == analysis.NINE_SET_PAIRS
     assert len(set(analysis.NINE_SET_PAIRS.values())) == 9
     wn, ws = model_omega(P, Mode.STICK), model_omega(P, Mode.SLIP_FORWARD)
@@ -547,7 +549,7 @@ def test_recovery_step_lands_on_target_line(mode, mu, target):
     w, k = model_omega(P, mode), model_k(P, mode, mu)
     d, v = rng.uniform(-0.5, 0.2, 40), w * rng.uniform(-0.3, 0.6, 40)
     x_st = analysis.recovery_step(d, v, P, mode, mu, margin=0.0, target=target)
-    expected = -v / w - d - k - (A_MAX if target == "rf" else 0.0)  # MODEL.md 3.6 (delta_dot/omega_s in slip)
+    expected = -v / w - d - k - (A_MAX if target == "rf" else 0.0)  # docs/model.md §3.6 (delta_dot/omega_s in slip)
     np.testing.assert_allclose(x_st, expected, rtol=0, atol=EXACT)
     m_rs, m_rf = analysis.margins(d + x_st, v, P, mode, mu)
     np.testing.assert_allclose(m_rs if target == "rs" else m_rf, 0.0, atol=EXACT)
@@ -586,7 +588,7 @@ def test_slip_recovery_step_is_the_brute_force_infimum_not_the_printed_formula(m
 
 
 def test_step_after_delay_reproduces_model_table():
-    """step_after_delay at (-0.40, 0.50) reproduces the MODEL.md 3.7 table (mu = 0.15)."""
+    """step_after_delay at (-0.40, 0.50) reproduces the docs/model.md §3.7 table (mu = 0.15)."""
     table = {
         (Mode.STICK, 0.0): (0.240, 0.281, 0.329, 0.450),
         (Mode.STICK, P.u_max): (0.240, 0.272, 0.309, 0.403),
@@ -598,7 +600,7 @@ def test_step_after_delay_reproduces_model_table():
         got = analysis.step_after_delay(-0.40, 0.50, times, P, mode, 0.15, u_r=u_pre)
         np.testing.assert_allclose(got, row, rtol=0, atol=TABLE_TOL, err_msg=f"{mode.label}, u_pre={u_pre}")
         x0 = analysis.recovery_step(-0.40, 0.50, P, mode, 0.15)
-        grow = P.r1 * u_pre + (x0 - P.r1 * u_pre) * np.exp(model_omega(P, mode) * times)  # MODEL.md 3.7
+        grow = P.r1 * u_pre + (x0 - P.r1 * u_pre) * np.exp(model_omega(P, mode) * times)  # docs/model.md §3.7
         np.testing.assert_allclose(got, grow, rtol=EXACT)
 
 
@@ -647,7 +649,7 @@ def test_paper_minimum_control_never_reaches_cs():
     assert not tc.reaches.any()
     assert np.isinf(tc.time).all()
     u_star = analysis.min_recovery_control(d, v, P, mode, mu)
-    ratio = printed / u_star  # MODEL.md 3.5: (x + v)/(2x), between 0.5 and 1
+    ratio = printed / u_star  # docs/model.md §3.5: (x + v)/(2x), between 0.5 and 1
     assert ((ratio >= 0.5) & (ratio < 1.0)).all()
     assert (np.abs(printed) <= P.u_max).all()  # admissible, so the failure is not a saturation effect
     out = bf.simulate(d, v, P, mode, mu, printed)
@@ -849,7 +851,8 @@ def test_bang_bang_control_hysteresis_logic():
 
 @pytest.mark.parametrize("mu", MUS)
 def test_mode_at_rest_and_friction_cone_margin_table(mu):
-    """mode_at_rest and friction_cone_margin follow MODEL.md 1, exact cone edges included, and match Newton-Euler."""
+    """mode_at_rest and friction_cone_margin follow docs/model.md §1, exact cone edges included, and match
+    Newton-Euler."""
     limit = P.r1 * mu * P.z_c
     above, below = np.nextafter(limit, np.inf), np.nextafter(-limit, -np.inf)
     rows = [  # delta with u_r = 0, so delta + r1 u_r is exactly the value
@@ -1174,7 +1177,7 @@ def test_analysis_functions_agree_bit_for_bit_on_the_lines(mode, mu):
     # exactly off the fall-prone set (the paper's domain delta <= 0).
     assert (analysis.bang_bang_control(m_rs, np.zeros(d.size, bool), P, 0.0)[1] == ~stable).all()
     if mode in PAPER_MODES:
-        left = d < 0.0  # at delta = 0 a state is in C_s already (the equilibrium too: MODEL.md 3.2)
+        left = d < 0.0  # at delta = 0 a state is in C_s already (the equilibrium too: docs/model.md §3.2)
         assert ((analysis.time_to_safety(d, v, P, mode, mu) < math.inf) == stable)[left].all()
         assert ((analysis.time_to_safety(d, v, P, mode, mu, u_r=P.u_max) < math.inf) == ~fall_prone)[left].all()
     for u_r, target, margin in ((0.0, "rs", 0.0), (P.u_max, "rs", 0.01), (P.u_max, "rf", 0.0), (-P.u_max, "rf", 0.02)):

@@ -81,7 +81,7 @@ BAD = {  # argument name -> [(bad value, text the message must hold)]
 NOT_REFUSED = {  # (function, argument): why a value that looks odd is a valid input there
     ("trajectory", "t"): "negative t is the closed form backwards in time",
 }
-# step_after_delay's delay must be >= 0 (a step cannot land before now); MODEL.md 3.7.
+# step_after_delay's delay must be >= 0 (a step cannot land before now); docs/model.md §3.7.
 EXTRA = {"step_after_delay": {"t": [(-0.1, ">= 0"), (-math.inf, ">= 0")]}}
 # region_from_margin takes +-inf (an overflowed margin keeps its sign); only NaN and non-reals are bad.
 REPLACE = {("region_from_margin", "m_rs"): [(math.nan, "NaN"), (np.array([0.1, math.nan]), "NaN"), ("0.1", REAL),

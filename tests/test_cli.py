@@ -1,4 +1,4 @@
-"""The `drake-slip` command line: classify output against the analysis API and MODEL.md, and errors."""
+"""The `drake-slip` command line: classify output against the analysis API and docs/model.md, and errors."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ def _classify_json(capsys, argv):
 
 
 def test_classify_json_has_the_documented_keys(capsys):
-    """classify --json prints exactly one JSON object holding every key DESIGN.md promises."""
+    """classify --json prints exactly one JSON object holding every key docs/outputs.md promises."""
     status, out, err = _run(capsys, ["classify", *STATE, "--json"])
     assert status == 0 and err == ""
     report = _strict_json(out)  # one object: json.loads rejects trailing data
@@ -87,7 +87,7 @@ def test_classify_json_matches_the_analysis_api(capsys):
 
 
 def test_classify_json_matches_the_hand_formulas(capsys):
-    """Margins, u*, step and labels follow MODEL.md 3.2, 3.5, 3.6 written out by hand."""
+    """Margins, u*, step and labels follow docs/model.md §3.2, §3.5, §3.6 written out by hand."""
     d, v, mu = -0.3, 1.2, 0.1
     m1, m2, z_c, g, u_max = 65.0, 5.0, 1.0, 9.81, 0.05
     r1, r2 = (m1 + m2) / m1, (m1 + m2) / m2
@@ -102,7 +102,7 @@ def test_classify_json_matches_the_hand_formulas(capsys):
     assert margins["stick"]["rs"] == pytest.approx(normal_rs, abs=HAND_ABS)
     assert margins["slip-backward"]["rs"] == pytest.approx(back_rs, abs=HAND_ABS)
     assert report["min_recovery_control"] == pytest.approx(-slip_rs / r1, abs=HAND_ABS)
-    # Slip step x_st = -mu z_c - delta_dot/omega_s - delta (MODEL.md 3.6, erratum 11).
+    # Slip step x_st = -mu z_c - delta_dot/omega_s - delta (docs/model.md §3.6, erratum 11).
     assert report["recovery_step"] == pytest.approx(-mu * z_c - v / w_s - d, abs=HAND_ABS)
     # slip rs = -0.0976, rf = -0.0438: fall-prone in slip; normal rs = +0.0831: stable, so S3 = (s, f).
     assert slip_rs + r1 * u_max < 0.0 < normal_rs

@@ -1,4 +1,4 @@
-"""Degenerate cases, each checked against the physics (MODEL.md), not only for "no crash":
+"""Degenerate cases, each checked against the physics (docs/model.md), not only for "no crash":
 mu z_c = r1 u_max, u_max = 0, ice (mu = 0), delta = delta_d in the tracking law, states exactly on a
 boundary line, zero velocity and the equilibrium, a foot landing exactly on the cone's edge, a patch
 edge under a sliding foot, a 100-step walk, and a reaction delay longer than the time to fall.
@@ -287,9 +287,9 @@ def _exactly_on(mode, mu, offset, rng, n=40):
 @pytest.mark.parametrize("mode", MODES)
 def test_states_on_a_boundary_line_take_the_less_safe_side(mode, mu):
     """States exactly on B^rs / B^rf take the less safe label and never reach C_s (time_to_safety inf)."""
-    # On B^rs a state is recoverable (not stable), on B^rf fall-prone (not recoverable), as MODEL.md 3.2's finite-time
-    # definition says; 1e-12 m to the safe side it is the safer label. In the paper's domain the on-line state never
-    # reaches C_s (time_to_safety inf under u_r = 0 resp. u_max), the shifted one does.
+    # On B^rs a state is recoverable (not stable), on B^rf fall-prone (not recoverable), as docs/model.md §3.2's
+    # finite-time definition says; 1e-12 m to the safe side it is the safer label. In the paper's domain the on-line
+    # state never reaches C_s (time_to_safety inf under u_r = 0 resp. u_max), the shifted one does.
     rng = np.random.default_rng(7)
     for offset, on_line, safer, u_r in ((0.0, Region.RECOVERABLE, Region.STABLE, 0.0),
                                         (A, Region.FALL_PRONE, Region.RECOVERABLE, P.u_max)):  # fmt: skip
@@ -349,10 +349,10 @@ def test_states_at_rest_are_labelled_by_the_side_of_the_pivot(mode, mu):
 
 
 def test_the_equilibrium_is_recoverable_although_already_in_c_s():
-    """The equilibrium (0, 0) sticking is in C_s yet labelled recoverable (the MODEL.md 3.2 exception)."""
+    """The equilibrium (0, 0) sticking is in C_s yet labelled recoverable (the docs/model.md §3.2 exception)."""
     # (0, 0) sticking is in C_s at t = 0 (time_to_safety 0) but stays at the saddle with u_r = 0 for ever; only the
-    # ankle moves it forward: labelled recoverable (MODEL.md 3.2 exception). With forward slip its pivot is behind the
-    # foot, so the same state is stable.
+    # ankle moves it forward: labelled recoverable (docs/model.md §3.2 exception). With forward slip its pivot is behind
+    # the foot, so the same state is stable.
     assert analysis.classify(0.0, 0.0, P, Mode.STICK, 0.15) is Region.RECOVERABLE
     assert analysis.time_to_safety(0.0, 0.0, P, Mode.STICK, 0.15) == 0.0
     t = np.linspace(0.0, 5.0, 11)

@@ -195,7 +195,7 @@ def excused(problems, knife) -> bool:
 
 
 def _ode_rhs(config, mode: Mode, u: float):
-    """MODEL.md 1, written out: x_c_ddot = omega_n^2 (delta + r1 u); x_f_ddot = 0 sticking and
+    """docs/model.md §1, written out: x_c_ddot = omega_n^2 (delta + r1 u); x_f_ddot = 0 sticking and
     -(m1 omega_n^2/m2)(delta + r1 u +- r1 mu(x_f) z_c) sliding forward/backward."""
     p, terrain = config.params, config.terrain
     r1, wn2 = (p.m1 + p.m2) / p.m1, p.g / p.z_c
@@ -393,7 +393,7 @@ def test_random_scenarios_agree_with_drake():
 @pytest.mark.parametrize("name", ["paper-example", "ankle-only", "edge-crossing"])
 def test_trajectory_is_the_closed_form_and_the_ode_solution(name):
     """Between events the engine's logged trajectory is analysis.state_trajectory (1e-11) and matches
-    a DOP853 integration of MODEL.md's ODE through the whole scenario, restarted only at jumps (1e-8)."""
+    a DOP853 integration of docs/model.md's ODE through the whole scenario, restarted only at jumps (1e-8)."""
     config = NAMED[name]
     e = exact.run_exact(config)
     t, x = e.logs["state"]

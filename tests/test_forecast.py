@@ -1,6 +1,6 @@
 """forecast.forecast_first_step: when and where the first recovery step lands, from a slip onset.
 
-Checked against the closed forms of analysis (the step after a delay, MODEL.md 3.7), against the
+Checked against the closed forms of analysis (the step after a delay, docs/model.md §3.7), against the
 whole simulated walk (exact engine on a random sample, the Drake diagram on a few cases), and
 against itself deciding at every tick (the ticks it jumps over repeat a decision).
 """
@@ -63,7 +63,7 @@ def test_a_persisting_slip_steps_after_the_delay_where_the_closed_form_says():
     x = analysis.state_trajectory(*(float(v) for v in x), f.t - t_detect, p, Mode.SLIP_FORWARD, mu, u_r=p.u_max)
     assert f.state == pytest.approx([float(v) for v in x], abs=1e-10)
     assert f.state.x_f_dot > 0.0  # still sliding: the slip did persist
-    # MODEL.md 3.7 from the detection tick: the required step grows as exp(omega_s t) under u_max.
+    # docs/model.md §3.7 from the detection tick: the required step grows as exp(omega_s t) under u_max.
     x_det = analysis.state_trajectory(*x0, t_detect - t0, p, Mode.SLIP_FORWARD, mu, u_r=0.0)
     d, dd = float(x_det[0] - x_det[2]), float(x_det[1] - x_det[3])
     grown = analysis.step_after_delay(d, dd, f.t - t_detect, p, Mode.SLIP_FORWARD, mu, p.u_max, 0.0)

@@ -30,14 +30,14 @@ def test_defaults_are_the_paper_walker():
 
 
 def test_default_derived_values_match_the_formulas():
-    """r1, r2, omega_n, omega_s and r_omega of the defaults equal their closed forms (MODEL.md 1, 3.3)."""
+    """r1, r2, omega_n, omega_s and r_omega of the defaults equal their closed forms (docs/model.md §1, §3.3)."""
     p = WalkerParams()
     assert p.r1 == pytest.approx(70.0 / 65.0, rel=REL)
     assert p.r2 == pytest.approx(14.0, rel=REL)
     assert p.omega_n == pytest.approx(math.sqrt(9.81), rel=REL)
     assert p.omega_s == pytest.approx(math.sqrt(14.0 * 9.81), rel=REL)
     assert p.r_omega == pytest.approx(math.sqrt(14.0) / (math.sqrt(14.0) - 1.0), rel=REL)
-    # MODEL.md 3.7 quotes the e-folding times 1/omega_n = 0.319 s and 1/omega_s = 0.0853 s.
+    # docs/model.md §3.7 quotes the e-folding times 1/omega_n = 0.319 s and 1/omega_s = 0.0853 s.
     assert 1.0 / p.omega_n == pytest.approx(0.319, abs=5e-4)
     assert 1.0 / p.omega_s == pytest.approx(0.0853, abs=5e-5)
 
@@ -245,7 +245,7 @@ def test_touching_patches_are_allowed():
 
 
 def test_terrain_dict_round_trip():
-    """Terrain.from_dict(t.to_dict()) == t, also through JSON, with the schema of DESIGN.md."""
+    """Terrain.from_dict(t.to_dict()) == t, also through JSON, with the schema of docs/outputs.md."""
     t = _terrain()
     d = t.to_dict()
     assert d == {

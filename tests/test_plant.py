@@ -1,6 +1,6 @@
-"""TwoMassLipmPlant: structure, derivatives against MODEL.md 1, closed-form tracking, hybrid events.
+"""TwoMassLipmPlant: structure, derivatives against docs/model.md §1, closed-form tracking, hybrid events.
 
-The references are MODEL.md's formulas written out here and the closed forms of `analysis`
+The references are docs/model.md's formulas written out here and the closed forms of `analysis`
 (trajectory, state_trajectory), whose own correctness tests/test_analysis.py proves against
 numerical integration. Event times come from a scalar root solve (brentq) on those closed forms.
 Simulations use diagram.make_simulator (RK3, accuracy 1e-7 on the integrator and the Context).
@@ -39,7 +39,7 @@ DERIV_ATOL = 1e-12  # [m/s^2]
 # ~1e-8 over 1 s sticking; on a slip mode's stable manifold only round-off (1e-16) is amplified,
 # by e^(omega_s 1 s) ~ 1e5, to ~1e-11.
 TRACK_TOL = 1e-6
-# Witness event times [s] (the brief's): RK3's localization error is ~0.3 x accuracy (DRAKE_NOTES 1),
+# Witness event times [s] (the brief's): RK3's localization error is ~0.3 x accuracy (docs/drake.md §1),
 # i.e. ~3e-8 s at the default 1e-7; 30x headroom.
 EVENT_TOL = 1e-6
 # Sample-time events [s]: the plant's periodic event runs at k * period exactly (float round-off ~1e-16).
@@ -59,13 +59,14 @@ HUGE_MU = 1e6  # a friction coefficient no CoP offset or lean in these tests can
 
 
 def model_com_acc(delta, u_applied, p=P):
-    """x_c_ddot = omega_n^2 (delta + r1 u_r) in every mode (MODEL.md 1)."""
+    """x_c_ddot = omega_n^2 (delta + r1 u_r) in every mode (docs/model.md §1)."""
     r1 = (p.m1 + p.m2) / p.m1
     return (p.g / p.z_c) * (delta + r1 * u_applied)
 
 
 def model_foot_acc(delta, u_applied, mode, mu, p=P):
-    """x_f_ddot: 0 sticking; -(m1 omega_n^2/m2)(delta + r1 u_r +- r1 mu z_c) sliding forward/backward (MODEL.md 1)."""
+    """x_f_ddot: 0 sticking; -(m1 omega_n^2/m2)(delta + r1 u_r +- r1 mu z_c) sliding forward/backward
+    (docs/model.md §1)."""
     r1 = (p.m1 + p.m2) / p.m1
     if mode is Mode.STICK:
         return 0.0
@@ -256,7 +257,8 @@ PATCHY = Terrain(mu=0.8, patches=((1.0, 2.0, 0.1), (3.0, 4.0, 0.0)))  # mu 0.8, 
     ],
 )
 def test_set_state_infers_the_consistent_mode(x_c, x_f, x_f_dot, u_r, expected):
-    """mode=None: sliding in x_f_dot's direction, else the friction cone at x_f under the held u_r (MODEL.md 1)."""
+    """mode=None: sliding in x_f_dot's direction, else the friction cone at x_f under the held u_r
+    (docs/model.md §1)."""
     dut = TwoMassLipmPlant(terrain=PATCHY)
     context = dut.CreateDefaultContext()
     dut.set_state(context, x_c=x_c, x_c_dot=0.3, x_f=x_f, x_f_dot=x_f_dot, u_r=u_r)
@@ -300,7 +302,8 @@ def test_set_state_rejects_unknown_mode():
 
 
 def test_set_state_rejects_a_slip_label_the_friction_cone_contradicts():
-    """A foot at rest labelled slip-forward inside the cone (it sticks, MODEL.md 1) is inconsistent: ValueError."""
+    """A foot at rest labelled slip-forward inside the cone (it sticks, docs/model.md §1) is inconsistent:
+    ValueError."""
     dut = TwoMassLipmPlant(terrain=Terrain(mu=0.8))
     context = dut.CreateDefaultContext()
     assert analysis.mode_at_rest(0.05, 0.0, P, 0.8) is Mode.STICK
@@ -323,7 +326,7 @@ def test_outputs_report_state_delta_and_friction_under_the_foot(x_f):
 
 
 # =============================================================================================
-# Derivatives (MODEL.md 1) on a grid
+# Derivatives (docs/model.md §1) on a grid
 
 U_GRID = (-0.2, -0.05, -0.013, 0.0, 0.031, 0.05, 0.2)  # [m]; +-0.2 saturate at u_max = 0.05
 FOOT_GRID = (0.5, 1.5, 3.5)  # [m]: mu = 0.8, 0.1, 0.0 on PATCHY
@@ -344,20 +347,21 @@ def _expected_derivatives(x, u_applied, mode, mu):
 
 
 def _assert_model_flow(dut, context, derivatives, x, u, mode, mu):
-    """The plant's derivatives in `context` are MODEL.md 1's flow with u_r = clip(u)."""
+    """The plant's derivatives in `context` are docs/model.md §1's flow with u_r = clip(u)."""
     dut.CalcTimeDerivatives(context, derivatives)
     np.testing.assert_allclose(
         derivatives.CopyToVector(),
         _expected_derivatives(x, clip(u), mode, mu),
         rtol=DERIV_RTOL,
         atol=DERIV_ATOL,
-        err_msg=f"MODEL.md 1 flow, mode {mode.label}, mu {mu}, u_r {u}, x {x}",
+        err_msg=f"docs/model.md §1 flow, mode {mode.label}, mu {mu}, u_r {u}, x {x}",
     )
 
 
 @pytest.mark.parametrize("mode", MODES, ids=lambda m: m.label)
 def test_derivatives_match_model_with_the_held_cop_offset(mode):
-    """control_period set: the flow uses the HELD u_r (clipped to u_max), not the live input, and equals MODEL.md 1."""
+    """control_period set: the flow uses the HELD u_r (clipped to u_max), not the live input, and equals
+    docs/model.md §1."""
     rng = np.random.default_rng(20240601)
     dut = TwoMassLipmPlant(terrain=PATCHY)
     context = dut.CreateDefaultContext()
@@ -372,7 +376,7 @@ def test_derivatives_match_model_with_the_held_cop_offset(mode):
 
 @pytest.mark.parametrize("mode", MODES, ids=lambda m: m.label)
 def test_derivatives_match_model_with_the_live_input(mode):
-    """control_period None: the flow reads ankle_cop_offset live (clipped to u_max) and equals MODEL.md 1."""
+    """control_period None: the flow reads ankle_cop_offset live (clipped to u_max) and equals docs/model.md §1."""
     rng = np.random.default_rng(20240602)
     dut = TwoMassLipmPlant(terrain=PATCHY, control_period=None)
     context = dut.CreateDefaultContext()
@@ -422,7 +426,7 @@ MU_SLIP = 0.1
 
 def _on_stable_manifold(mode, mu, u_r, offset, foot_speed):
     """A state (x_c, x_c_dot, x_f, x_f_dot) converging to the slip saddle delta = -c: divergent margin 0,
-    delta - (-c) = offset [m]. A divergent part would grow by e^(omega_s 1 s) ~ 1e5 (MODEL.md 2)."""
+    delta - (-c) = offset [m]. A divergent part would grow by e^(omega_s 1 s) ~ 1e5 (docs/model.md §2)."""
     w_s = math.sqrt(((P.m1 + P.m2) / P.m2) * P.g / P.z_c)
     k = mu * P.z_c if mode is Mode.SLIP_FORWARD else -mu * P.z_c
     c = k + R1 * u_r
@@ -466,7 +470,7 @@ def test_plant_tracks_closed_form_for_one_second(case):
             reference[:, i],
             rtol=0,
             atol=TRACK_TOL,
-            err_msg=f"closed form (MODEL.md 2) vs plant at t = {t} s, {mode.label}",
+            err_msg=f"closed form (docs/model.md §2) vs plant at t = {t} s, {mode.label}",
         )
     assert dut.get_mode(context) is mode
     assert dut.get_events(context) == ()
@@ -510,7 +514,7 @@ def test_plant_tracks_closed_form_from_random_states(mode):
 )
 def test_slip_onset_at_the_analytic_time(delta_dot0, u_r, expected):
     """Sticking, the CoM drifts until |delta + r1 u_r| = r1 mu z_c: one slip_onset within 1e-6 s of the
-    closed-form time, continuous state unchanged, sliding away from the CoM (MODEL.md 1 table)."""
+    closed-form time, continuous state unchanged, sliding away from the CoM (docs/model.md §1 table)."""
     mu = 0.2
     limit = R1 * mu * P.z_c
 
@@ -545,7 +549,7 @@ SLIP_END_CASES = {
 @pytest.mark.parametrize("case", SLIP_END_CASES)
 def test_slip_end_at_the_analytic_time(case):
     """A slide ends when x_f_dot reaches 0 (closed-form root, within 1e-6 s); after it x_f_dot = 0 and the
-    mode is mode_at_rest: sticking inside the cone, reversing into a backward slide beyond it (MODEL.md 1)."""
+    mode is mode_at_rest: sticking inside the cone, reversing into a backward slide beyond it (docs/model.md §1)."""
     x0, u_r, expected = SLIP_END_CASES[case]
     mu = 0.1
     mode0 = Mode.SLIP_FORWARD if x0[3] > 0 else Mode.SLIP_BACKWARD
@@ -664,7 +668,7 @@ MU_JUMP = 0.1  # r1 mu z_c = 0.1077 m
 
 def test_cop_jump_at_a_sample_starts_the_slip_at_that_instant():
     """u_r jumping at a sample (0 -> u_max) so that delta + r1 u_r leaves the cone starts the slip at
-    that very sample (to 1e-9 s), not later: the witness cannot see the jump (DRAKE_NOTES 0.3)."""
+    that very sample (to 1e-9 s), not later: the witness cannot see the jump (docs/drake.md §0.3)."""
     delta0 = 0.08  # inside the cone with u_r = 0, outside once r1 u_max = 0.054 is added
     assert analysis.mode_at_rest(delta0, 0.0, P, MU_JUMP) is Mode.STICK
     simulator, dut, context = open_loop(terrain=Terrain(mu=MU_JUMP), ankle=ScheduledValue([0.0], [P.u_max], T_TICK))
@@ -684,7 +688,7 @@ def test_cop_jump_at_a_sample_starts_the_slip_at_that_instant():
 
 def test_held_input_jump_slips_when_the_plant_samples_it():
     """A zero-order-hold source updated at t_k is sampled by the plant one period later (updates at one
-    instant all read the pre-update Context, DRAKE_NOTES 2); the slip starts exactly then, with the
+    instant all read the pre-update Context, docs/drake.md §2); the slip starts exactly then, with the
     applied u_r, not a period after."""
     simulator, dut, context = open_loop(terrain=Terrain(mu=MU_JUMP), ankle=HeldValue(0.0, P.u_max, T_TICK))
     dut.set_state(context, x_c=0.08, x_c_dot=0.0, x_f=0.0)
@@ -784,7 +788,7 @@ def test_recovery_step_inside_the_cone_sticks():
 @pytest.mark.parametrize("step_model", ("paper", "at_rest"))
 def test_recovery_step_while_sliding_follows_the_step_model(step_model):
     """paper: a sliding foot lands sliding (x_f_dot, hence delta_dot, continuous, same mode); at_rest: it
-    lands at rest and the cone at the new foot decides (MODEL.md 3.6)."""
+    lands at rest and the cone at the new foot decides (docs/model.md §3.6)."""
     landing = -0.2
     step = ScheduledValue([0.0, 0.0], [1.0, landing], 0.003, 0.0035)
     simulator, dut, context = open_loop(terrain=Terrain(mu=MU_JUMP), step=step, step_model=step_model)

@@ -1,6 +1,6 @@
 """The figures (drake_slip.plots) draw exactly what the closed-form analysis says.
 
-Every check reads the artists back and compares them with drake_slip.analysis (or MODEL.md's
+Every check reads the artists back and compares them with drake_slip.analysis (or docs/model.md's
 printed numbers), never with plots.py's own arithmetic. Plots are drawn on bare
 matplotlib Figures, so no pyplot figure is ever opened unless a test asks for one.
 """
@@ -31,7 +31,7 @@ MUS = (0.15, 0.04)  # mu z_c > r1 u_max (nine sets in Q2) and mu z_c < r1 u_max 
 FIT_TOL = 1e-9
 # Closed-form point coordinates: a handful of float operations.
 EXACT = 1e-12
-# MODEL.md 3.7 prints x_st to three decimals: rounding error 5e-4.
+# docs/model.md §3.7 prints x_st to three decimals: rounding error 5e-4.
 TABLE_TOL = 1e-3
 # Delta delta from resampled trajectories vs the square-root formula: linear interpolation on
 # 8000 time samples of a smooth curve; measured worst error ~1e-8 m.
@@ -39,7 +39,7 @@ INTERP_TOL = 1e-6
 # Rendered pixels: antialiasing touches only pixels within ~2 px of an edge; sample farther away.
 PIXEL_CLEARANCE = 5.0  # [px]
 COLOR_TOL = 2.0 / 255.0
-MODEL_TABLE = {  # MODEL.md 3.7: state (-0.40, 0.50), x_st at t = 0, 0.05, 0.1, 0.2 s
+MODEL_TABLE = {  # docs/model.md §3.7: state (-0.40, 0.50), x_st at t = 0, 0.05, 0.1, 0.2 s
     (Mode.STICK, 0.0): (0.240, 0.281, 0.329, 0.450),
     (Mode.STICK, P.u_max): (0.240, 0.272, 0.309, 0.403),
     (Mode.SLIP_FORWARD, 0.0): (0.207, 0.373, 0.669, 2.161),
@@ -255,7 +255,7 @@ def test_manifolds_are_level_sets_coloured_by_their_margin(mode):
 
 
 def test_step_growth_curves_are_step_after_delay_and_match_the_model_table():
-    """Fig. 5's x_st(t) curves are analysis.step_after_delay, and equal MODEL.md 3.7's table at its delays."""
+    """Fig. 5's x_st(t) curves are analysis.step_after_delay, and equal docs/model.md §3.7's table at its delays."""
     delays = np.linspace(0.0, 0.2, 81)
     art = plots.plot_step_growth(P, 0.15, (-0.40, 0.50), _axes(), delays=delays)
     assert set(art.curves) == set(MODEL_TABLE)
@@ -270,7 +270,7 @@ def test_step_growth_curves_are_step_after_delay_and_match_the_model_table():
 @pytest.mark.parametrize("mode", [Mode.STICK, Mode.SLIP_FORWARD], ids=lambda m: m.label)
 def test_progression_difference_matches_the_corrected_formula(mode):
     """Delta delta from the two trajectories equals the paper's formula with the corrected sign: +Delta delta_0
-    at delta_dot_0, positive, and growing as delta_dot falls (MODEL.md 3.7)."""
+    at delta_dot_0, positive, and growing as delta_dot falls (docs/model.md §3.7)."""
     state = {Mode.STICK: (-0.40, 0.50), Mode.SLIP_FORWARD: (-0.35, 1.60)}[mode]  # both falling in their mode
     dd0 = 0.04
     v, traj, formula = plots.progression_difference(P, 0.15, state, dd0, mode=mode)

@@ -36,7 +36,7 @@ def test_recovery_landing_is_stable_where_it_lands_near_patch_edges(step_model):
 
 
 def test_recovery_landing_is_the_shortest_stable_step_on_uniform_ground():
-    """On one friction, a sliding foot's landing is the MODEL.md 3.6 slip step plus the margin
+    """On one friction, a sliding foot's landing is the docs/model.md §3.6 slip step plus the margin
     (when the sticking requirement is weaker), so it cannot be shortened."""
     terrain = Terrain(mu=0.1)
     policy = RecoveryPolicy(step_margin=0.02)

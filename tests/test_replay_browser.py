@@ -32,7 +32,7 @@ def replay(tmp_path_factory) -> Path:
 
 
 def _screenshot(html: Path, virtual_ms: int, out: Path, window=WINDOW) -> np.ndarray:
-    """A headless Chromium screenshot after `virtual_ms` of virtual time (DRAKE_NOTES 8), as RGB floats."""
+    """A headless Chromium screenshot after `virtual_ms` of virtual time (docs/drake.md §8), as RGB floats."""
     chromium_screenshot(html, out, virtual_ms=virtual_ms, window=window)
     return image.imread(out)[..., :3]
 
@@ -119,7 +119,7 @@ def test_replay_plays(replay, tmp_path):
 
 
 def test_meshcat_binds_to_localhost_only():
-    """make_local_meshcat listens on 127.0.0.1, never on every interface (DRAKE_NOTES 4)."""
+    """make_local_meshcat listens on 127.0.0.1, never on every interface (docs/drake.md §4)."""
     meshcat = make_local_meshcat()
     port = meshcat.port()
     listening = []

@@ -1,4 +1,4 @@
-"""The named scenarios tell the stories DESIGN.md promises, checked on the Drake diagram."""
+"""The named scenarios tell the stories docs/outputs.md promises, checked on the Drake diagram."""
 
 import json
 import math
@@ -11,7 +11,7 @@ from drake_slip.policy import RecoveryPolicy
 from drake_slip.scenarios import SCENARIOS, describe, run_scenario, scenario
 
 CONTROL_PERIOD = 1e-3  # [s], the scenarios' default
-# The story of each scenario (DESIGN.md): how it ends.
+# The story of each scenario (docs/outputs.md): how it ends.
 OUTCOMES = {"paper-example": "recovered", "no-recovery-step": "fell", "ankle-only": "recovered",
             "stable-slip": "recovered", "walking": "walking"}  # fmt: skip
 TICK_SLACK = 1e-9  # [s]: ticks are floating-point multiples of the period
@@ -37,7 +37,7 @@ def _applied_u(result, t0, t1):
 
 
 def test_every_design_scenario_exists_with_a_description():
-    """The five scenarios of DESIGN.md are registered and described."""
+    """The five scenarios of docs/outputs.md are registered and described."""
     names = [name for name, _ in describe()]
     assert names == ["paper-example", "no-recovery-step", "ankle-only", "stable-slip", "walking"]
     assert all(len(text) > 20 for _, text in describe())
@@ -57,7 +57,7 @@ def test_paper_example_tells_the_story_of_fig_6(results):
     assert 0.0 < step["t"] - onset["t"] <= CONTROL_PERIOD + TICK_SLACK
     assert step["region"] == "fall_prone" and step["mode"] == "slip-forward"
     # The first tick after onset commands u_max together with the step (a sample logs the value
-    # held before that instant's update, DRAKE_NOTES 0.9, so look just after the tick).
+    # held before that instant's update, docs/drake.md §0.9, so look just after the tick).
     u = _applied_u(r, step["t"] + TICK_SLACK, step["t"] + CONTROL_PERIOD - TICK_SLACK)
     assert u.size > 0 and np.all(u == p.u_max)
     assert _after_region(step, r) is Region.STABLE
@@ -129,7 +129,7 @@ def test_walking_is_periodic_and_never_fall_prone(results):
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_result_json_has_the_design_schema(results, name):
-    """to_json() is strict JSON with every key DESIGN.md lists, the scenario's outcome, each event with its region
+    """to_json() is strict JSON with every key docs/outputs.md lists, the scenario's outcome, each event with its region
     and its 'after' state."""
     d = json.loads(results[name].to_json())
     assert {"scenario", "outcome", "params", "terrain", "events", "summary"} <= d.keys()
@@ -161,7 +161,7 @@ def test_the_same_configuration_gives_identical_json():
 @pytest.mark.parametrize("delay", [0.02, 0.1])
 def test_reaction_delay_postpones_the_recovery_step(delay):
     """With a reaction delay the recovery step lands at the first tick >= onset + delay, and the
-    walker still recovers (the required step grows, MODEL.md 3.7)."""
+    walker still recovers (the required step grows, docs/model.md §3.7)."""
     r = run_scenario("paper-example", duration=3.0, policy=RecoveryPolicy(reaction_delay=delay))
     onset = r.events_of("slip_onset")[0]
     step = r.events_of("recovery_step")[0]

@@ -41,7 +41,6 @@ def _outside_references(root: Path) -> list[str]:
     return hits
 
 
-@pytest.mark.xfail(strict=True, reason="references are rewritten by docs/tools/relink.py when the branches are merged")
 def test_no_tracked_file_names_a_document_outside_the_repository():
     """No tracked file (code, tests, docs, README) mentions MODEL.md, DESIGN.md, DRAKE_NOTES, STYLE.md or
     the shared folder beside the repository."""

@@ -45,7 +45,7 @@ FOOTHOLDS = (0.5, 1.5, 3.5)  # [m]: mu 0.8, 0.1, 0.03 on PATCHY
 # --- Tolerances -------------------------------------------------------------------------------
 # The classifier and analysis evaluate the same float expressions (scalar vs array paths): a few ulps.
 MARGIN_TOL = 1e-12  # [m]
-# Heel-strike times [s]: RK3 localizes witnesses to ~0.3 x accuracy (DRAKE_NOTES 1) = 3e-8 s at 1e-7;
+# Heel-strike times [s]: RK3 localizes witnesses to ~0.3 x accuracy (docs/drake.md §1) = 3e-8 s at 1e-7;
 # five strikes accumulate < 2e-7 s.
 EVENT_TOL = 1e-6
 # Sample-time events are at k * period exactly (float round-off).
@@ -281,7 +281,7 @@ def test_add_walker_refuses_bad_arguments(kwargs, field):
 
 
 def test_make_simulator_sets_rk3_accuracy_on_integrator_and_context():
-    """make_simulator: RK3 with the accuracy on both the integrator and the Context (DRAKE_NOTES 0.1)."""
+    """make_simulator: RK3 with the accuracy on both the integrator and the Context (docs/drake.md §0.1)."""
     diagram, handles = build_diagram()
     simulator = make_simulator(diagram, handles)
     integrator = simulator.get_integrator()
@@ -473,7 +473,7 @@ def test_controller_follows_the_recovery_policy(mode, step_model):
                 assert u_r == P.u_max
                 landing = policy.recovery_landing(pol, P, PATCHY, step_model, x, mode, P.u_max)
                 np.testing.assert_array_equal(step, [1.0, landing])
-                # And that step recovers: the walker lands stable in the mode it lands in (MODEL.md 3.6).
+                # And that step recovers: the walker lands stable in the mode it lands in (docs/model.md §3.6).
                 after, mode_after = hybrid.step_reset(x, mode, landing, step_model, recovery=True)
                 mu_after = PATCHY.mu_at(after.x_f)
                 if mode_after is Mode.STICK:
@@ -584,7 +584,7 @@ def test_max_step_length_bounds_the_recovery_in_closed_loop():
 
 def test_bang_bang_hysteresis_memory_persists_across_ticks():
     """Once on (m_rs <= 0), u_max stays on while 0 < m_rs <= hysteresis, switches off only past it, and
-    stays off at the same 0 < m_rs <= hysteresis until the state is unstable again (MODEL.md 3.5)."""
+    stays off at the same 0 < m_rs <= hysteresis until the state is unstable again (docs/model.md §3.5)."""
     h = policy.RecoveryPolicy().hysteresis
     dut, _ = _controller(terrain=Terrain(mu=0.8))
     inside = 0.4 * h  # stable, but within the hysteresis band

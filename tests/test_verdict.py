@@ -1,4 +1,4 @@
-"""The slip verdict when the slip can end (drake_slip.verdict) against MODEL.md 1 and the Drake plant."""
+"""The slip verdict when the slip can end (drake_slip.verdict) against docs/model.md §1 and the Drake plant."""
 
 import json
 import math
@@ -16,7 +16,7 @@ from drake_slip.systems import TwoMassLipmPlant
 from drake_slip.verdict import min_foot_speed, slip_end_time, slip_verdict
 
 P = WalkerParams()
-MU = 0.15  # the friction of MODEL.md 1's table (S8 exists: mu z_c > r1 u_max)
+MU = 0.15  # the friction of docs/model.md §1's table (S8 exists: mu z_c > r1 u_max)
 SPEED_TOL = 2e-3  # [m/s]: the table prints three decimals
 EVENT_TOL = 1e-6  # [s]: Drake's event localization at the default accuracy
 
@@ -27,7 +27,7 @@ EVENT_TOL = 1e-6  # [s]: Drake's event localization at the default accuracy
      (-0.20, 0.20, 0.303), (-0.05, 0.05, 0.108)],
 )  # fmt: skip
 def test_min_foot_speed_reproduces_the_model_table(delta, delta_dot, speed):
-    """The slowest slide for which the slip-mode verdict holds equals MODEL.md 1's table."""
+    """The slowest slide for which the slip-mode verdict holds equals docs/model.md §1's table."""
     assert min_foot_speed(delta, delta_dot, P, MU) == pytest.approx(speed, abs=SPEED_TOL)
 
 
@@ -90,5 +90,5 @@ def test_slip_verdict_map_example_writes_its_figure(tmp_path):
 
 
 def test_a_slide_that_never_stops_has_no_end_time():
-    """CoM far behind a fast forward slide: the foot keeps accelerating (MODEL.md 1), slip_end_time is inf."""
+    """CoM far behind a fast forward slide: the foot keeps accelerating (docs/model.md §1), slip_end_time is inf."""
     assert slip_end_time(-0.25, 0.6, 0.8, P, MU) == math.inf

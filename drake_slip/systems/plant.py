@@ -36,7 +36,7 @@ MAX_EVENT_RATE = 200.0  # hybrid events per simulated second beyond which a run 
 
 
 class TwoMassLipmPlant(LeafSystem):
-    """The two-mass LIPM of the paper with a stance foot that sticks or slides (MODEL.md 1).
+    """The two-mass LIPM of the paper with a stance foot that sticks or slides (docs/model.md §1).
 
     .. pydrake_system::
 
@@ -69,7 +69,7 @@ class TwoMassLipmPlant(LeafSystem):
     Sampling: with a ``control_period`` [s] the plant holds the ankle input between samples
     (zero-order hold) and, at each sample, performs a requested step and re-checks the friction
     cone, so a slip caused by an input jump or by a step landing outside the cone starts at that
-    very instant (a witness function cannot see an input jump; DRAKE_NOTES 0.3, pattern V4).
+    very instant (a witness function cannot see an input jump; docs/drake.md §0.3, pattern V4).
     With ``control_period=None`` the input acts continuously and the same checks run at the
     start of every integration step; an input that jumps in another system's *discrete* update
     (a ZeroOrderHold) is then seen one integration step late, since unrestricted updates run

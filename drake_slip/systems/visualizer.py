@@ -41,7 +41,7 @@ _MODE_TITLES = {Mode.STICK: "sticking", Mode.SLIP_FORWARD: "forward slip", Mode.
 
 
 def make_local_meshcat(port: int | None = None, *, quiet: bool = True) -> Meshcat:
-    """A Meshcat server bound to 127.0.0.1 only (the default binds every interface; DRAKE_NOTES 4).
+    """A Meshcat server bound to 127.0.0.1 only (the default binds every interface; docs/drake.md §4).
 
     quiet: no "Meshcat listening" log line (for headless runs that only save the replay).
     """
