@@ -40,7 +40,7 @@ from drake_slip.validation import require_positive
 __all__ = ["HORIZON", "HybridStrategy"]
 
 HORIZON = 3.0  # [s] looked ahead from a due tick: a fall that has not come by then is not foreseen
-BUDGET = 12  # continuations simulated at most per tick (each ~0.1-0.4 ms): the worst tick fits the 5 ms budget
+BUDGET = 12  # continuations simulated at most per tick (each 0.1-0.8 ms): the worst tick, docs/oracle.md
 MAX_WAIT = 0.008  # [s] while no step recovers, it looks again after 1, 2, 4, ... ticks, at most this long
 
 
