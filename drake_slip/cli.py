@@ -718,13 +718,15 @@ def _simulate(args) -> int:
 # What `simulate` costs per simulated second with its replay, measured on a 2-core machine and rounded in
 # the user's favour (faster, smaller): (wall-clock s, bytes of logs and replay). Drake runs at 8-9x real
 # time (README); the exact engine is faster, but the replay it draws from its logs costs about as much.
-SIMULATE_COST = {"drake": (1.0 / 8.0, 5e5), "exact": (1.0 / 20.0, 5e5)}
+# The biped (--model multibody) walks at about 0.67x real time.
+SIMULATE_COST = {"drake": (1.0 / 8.0, 5e5), "exact": (1.0 / 20.0, 5e5), "multibody": (1.0, 5e5)}
 MAX_WALL, MAX_BYTES, NOTE_WALL = 3600.0, 4e9, 60.0  # [s], [B], [s]: refused above, a note above
 
 
 def _check_cost(duration: float, args) -> None:
     """Refuse a --duration whose estimated cost is out of proportion, with the estimate; note a long one."""
-    per_second, per_byte = SIMULATE_COST[args.engine]
+    what = "--model multibody" if args.model == "multibody" else f"--engine {args.engine}"
+    per_second, per_byte = SIMULATE_COST["multibody" if args.model == "multibody" else args.engine]
     wall = duration * per_second
     if args.meshcat:
         wall = max(wall, duration / args.realtime_rate)
@@ -732,7 +734,7 @@ def _check_cost(duration: float, args) -> None:
     estimate = f"about {_human_time(wall)} and {size / 1e9:.3g} GB of logs and replay"
     if not (wall <= MAX_WALL and size <= MAX_BYTES):
         raise UsageError(
-            f"--duration {duration:g} s is out of proportion: simulate --engine {args.engine} would take {estimate} "
+            f"--duration {duration:g} s is out of proportion: simulate {what} would take {estimate} "
             f"(refused above {_human_time(MAX_WALL)} or {MAX_BYTES / 1e9:g} GB); give a shorter --duration"
         )
     if wall > NOTE_WALL:

@@ -137,6 +137,7 @@ def test_simulate_with_the_exact_engine_matches_drake(tmp_path):
         (["--duration", "1e6"], "GB of logs and replay"),
         (["--engine", "exact", "--duration", "1e6"], "out of proportion"),
         (["--meshcat", "--duration", "7200"], "2 h"),  # live at real time
+        (["--model", "multibody", "--duration", "5000"], "simulate --model multibody would take about 1.39 h"),
     ],
 )
 def test_simulate_refuses_a_duration_out_of_proportion_with_the_estimate(tmp_path, capsys, argv, words):
