@@ -50,7 +50,49 @@ def leg_force(leg: LegGeometry, u_r: float, params: WalkerParams, gains: HeightG
     return (leg.delta * f_z + tau) / leg.height, f_z
 
 
-class HeightAndAnkleController(LeafSystem):
+class HeldAnkleInput(LeafSystem):
+    """The ankle input of a multibody leg controller: the input port ``ankle_cop_offset`` u_r [m]
+    (unconnected: 0), saturated at +-u_max and, with a ``control_period`` [s], held between samples
+    (sampled in an unrestricted update, which Drake runs before the plant's discrete step at the
+    same instant), and the output port ``applied_cop_offset``, the value the ankle applies now.
+    Subclasses call `_declare_ankle_input()` after their own ports and read `applied(context)`."""
+
+    def __init__(self, params: WalkerParams, gains: HeightGains | None, control_period: float | None):
+        super().__init__()
+        self.params = params
+        self.gains = gains if gains is not None else HeightGains()
+        if not isinstance(self.gains, HeightGains):
+            raise ValueError(f"gains must be a HeightGains, got {type(self.gains).__name__}")
+        self.control_period = None if control_period is None else require_positive("control_period", control_period)
+
+    def _declare_ankle_input(self) -> None:
+        self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
+        if self.control_period:
+            self._held = int(self.DeclareDiscreteState(1))
+            self.DeclareStateOutputPort("applied_cop_offset", DiscreteStateIndex(self._held))
+            self.DeclarePeriodicUnrestrictedUpdateEvent(self.control_period, 0.0, self._sample)
+        else:
+            self.DeclareVectorOutputPort(
+                "applied_cop_offset", 1, lambda c, out: out.SetAtIndex(0, self._commanded(c)),
+                prerequisites_of_calc={self.all_input_ports_ticket()},
+            )  # fmt: skip
+
+    def _commanded(self, context) -> float:
+        if not self._u_in.HasValue(context):
+            return 0.0
+        return saturate(float(self._u_in.Eval(context)[0]), self.params)
+
+    def applied(self, context) -> float:
+        """The CoP offset u_r [m] the ankle applies now."""
+        if self.control_period:
+            return context.get_discrete_state(self._held).GetAtIndex(0)
+        return self._commanded(context)
+
+    def _sample(self, context, state):
+        state.get_mutable_discrete_state(self._held).SetAtIndex(0, self._commanded(context))
+
+
+class HeightAndAnkleController(HeldAnkleInput):
     """Holds the body at z_c above the ankle and turns the CoP offset u_r into ankle torque.
 
     .. pydrake_system::
@@ -77,41 +119,13 @@ class HeightAndAnkleController(LeafSystem):
     """
 
     def __init__(self, walker: WalkerPlant, *, gains: HeightGains | None = None, control_period: float | None = 1e-3):
-        super().__init__()
-        self.params = walker.params
-        self.gains = gains if gains is not None else HeightGains()
-        if not isinstance(self.gains, HeightGains):
-            raise ValueError(f"gains must be a HeightGains, got {type(self.gains).__name__}")
-        self.control_period = None if control_period is None else require_positive("control_period", control_period)
+        super().__init__(walker.params, gains, control_period)
         self._coordinates = coordinates(walker)
         nx = walker.plant.num_multibody_states()
         self._state_in = self.DeclareVectorInputPort("plant_state", nx)
-        self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
         self.DeclareVectorOutputPort("actuation", 2, self._calc_actuation)
         self.DeclareVectorOutputPort("ankle_torque_and_leg_force", 2, self._calc_ankle_and_leg)
-        if self.control_period:
-            self._held = int(self.DeclareDiscreteState(1))
-            self.DeclareStateOutputPort("applied_cop_offset", DiscreteStateIndex(self._held))
-            self.DeclarePeriodicUnrestrictedUpdateEvent(self.control_period, 0.0, self._sample)
-        else:
-            self.DeclareVectorOutputPort(
-                "applied_cop_offset", 1, lambda c, out: out.SetAtIndex(0, self._commanded(c)),
-                prerequisites_of_calc={self.all_input_ports_ticket()},
-            )  # fmt: skip
-
-    def _commanded(self, context) -> float:
-        if not self._u_in.HasValue(context):
-            return 0.0
-        return saturate(float(self._u_in.Eval(context)[0]), self.params)
-
-    def applied(self, context) -> float:
-        """The CoP offset u_r [m] the ankle applies now."""
-        if self.control_period:
-            return context.get_discrete_state(self._held).GetAtIndex(0)
-        return self._commanded(context)
-
-    def _sample(self, context, state):
-        state.get_mutable_discrete_state(self._held).SetAtIndex(0, self._commanded(context))
+        self._declare_ankle_input()
 
     def _force(self, context):
         leg = leg_geometry(self._state_in.Eval(context), self._coordinates)

@@ -10,15 +10,12 @@ foot (`biped` module); here they are the plant's generalized forces.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import DiscreteStateIndex, LeafSystem
 
-from drake_slip.hybrid import saturate
 from drake_slip.multibody.biped import BipedPlant, stance_leg
-from drake_slip.multibody.height_and_ankle import HeightGains, leg_force
-from drake_slip.validation import require_positive
+from drake_slip.multibody.height_and_ankle import HeightGains, HeldAnkleInput, leg_force
 
 
-class StanceLegController(LeafSystem):
+class StanceLegController(HeldAnkleInput):
     """The stance leg: height regulation and ankle torque on the foot that `stance_foot` names.
 
     .. pydrake_system::
@@ -30,8 +27,8 @@ class StanceLegController(LeafSystem):
         - ankle_cop_offset
         output_ports:
         - generalized_force
-        - applied_cop_offset
         - ankle_torque_and_leg_force
+        - applied_cop_offset
 
     ``plant_state`` is the MultibodyPlant's [q, v]; ``stance_foot`` 0 or 1 (`stance.StanceAdapter`);
     ``ankle_cop_offset`` u_r [m] (unconnected: 0), saturated at +-u_max and, with a
@@ -44,43 +41,15 @@ class StanceLegController(LeafSystem):
     """
 
     def __init__(self, biped: BipedPlant, *, gains: HeightGains | None = None, control_period: float | None = 1e-3):
-        super().__init__()
-        self.params = biped.params
-        self.gains = gains if gains is not None else HeightGains()
-        if not isinstance(self.gains, HeightGains):
-            raise ValueError(f"gains must be a HeightGains, got {type(self.gains).__name__}")
-        self.control_period = None if control_period is None else require_positive("control_period", control_period)
+        super().__init__(biped.params, gains, control_period)
         self._indices = biped.indices
         nq, nv = biped.plant.num_positions(), biped.plant.num_velocities()
         self._nv = nv
         self._state_in = self.DeclareVectorInputPort("plant_state", nq + nv)
         self._stance_in = self.DeclareVectorInputPort("stance_foot", 1)
-        self._u_in = self.DeclareVectorInputPort("ankle_cop_offset", 1)
         self.DeclareVectorOutputPort("generalized_force", nv, self._calc_force)
         self.DeclareVectorOutputPort("ankle_torque_and_leg_force", 2, self._calc_ankle_and_leg)
-        if self.control_period:
-            self._held = int(self.DeclareDiscreteState(1))
-            self.DeclareStateOutputPort("applied_cop_offset", DiscreteStateIndex(self._held))
-            self.DeclarePeriodicUnrestrictedUpdateEvent(self.control_period, 0.0, self._sample)
-        else:
-            self.DeclareVectorOutputPort(
-                "applied_cop_offset", 1, lambda c, out: out.SetAtIndex(0, self._commanded(c)),
-                prerequisites_of_calc={self.all_input_ports_ticket()},
-            )  # fmt: skip
-
-    def _commanded(self, context) -> float:
-        if not self._u_in.HasValue(context):
-            return 0.0
-        return saturate(float(self._u_in.Eval(context)[0]), self.params)
-
-    def applied(self, context) -> float:
-        """The CoP offset u_r [m] the ankle applies now."""
-        if self.control_period:
-            return context.get_discrete_state(self._held).GetAtIndex(0)
-        return self._commanded(context)
-
-    def _sample(self, context, state):
-        state.get_mutable_discrete_state(self._held).SetAtIndex(0, self._commanded(context))
+        self._declare_ankle_input()
 
     def _leg(self, context):
         stance = int(round(self._stance_in.Eval(context)[0]))
