@@ -11,6 +11,7 @@ import dataclasses
 import json
 import logging
 import math
+import os
 import re
 import sys
 
@@ -368,7 +369,17 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help=f"time after the heel strike on the patch [s] (default {base['duration']:g})",
     )
-    sw.add_argument("--engine", choices=("exact", "drake"), default="exact", help="closed form (default) or Drake")
+    sw.add_argument(
+        "--engine", choices=("exact", "drake"), default=None, help="closed form (default) or Drake (the LIPM's engine)"
+    )
+    sw.add_argument(
+        "--model",
+        choices=("lipm", "multibody"),
+        default="lipm",
+        help="lipm: the LIPM study (default); multibody: the rigid-body cross-check, each case in the LIPM (closed "
+        "form, exact simulation, oracle) and on the biped in Drake's MultibodyPlant, one row per case and policy in "
+        "walking_sweep.csv, written when all are done (no chunks, no resume; the biped walks at about real time)",
+    )
     sw.add_argument(
         "--policy",
         default="paper",
@@ -816,10 +827,19 @@ def _sweep(args) -> int:
             fields[name] = sweep.parse_values(text, name=flag, strings=name == "step_model")
     options = {"duration": args.duration, "chunk_size": args.chunk_size, "seed": args.seed}
     policies = sweep.parse_values(args.policy, name="--policy", strings=True)
+    if args.model == "multibody":
+        if args.scheduler is not None:
+            raise UsageError("--model multibody runs on local processes (--workers), not on a Dask scheduler")
+        if args.engine == "drake":
+            raise UsageError("--model multibody compares the biped with the exact LIPM engine: leave out --engine")
+        if args.chunk_size is not None:
+            raise UsageError("--chunk-size: a --model multibody sweep has no chunks (it writes its table at the end)")
     spec = sweep.SweepSpec(
-        **fields, **{k: v for k, v in options.items() if v is not None}, samples=args.samples, engine=args.engine,
-        policies=policies, oracle=args.oracle,
+        **fields, **{k: v for k, v in options.items() if v is not None}, samples=args.samples,
+        engine=args.engine or "exact", policies=policies, oracle=args.oracle,
     )  # fmt: skip
+    if args.model == "multibody":
+        return _multibody_sweep(spec, args)
     client = executor = None
     if args.scheduler is not None:
         try:
@@ -856,6 +876,46 @@ def _sweep(args) -> int:
         for handler in dask_handlers:
             handler.removeFilter(_drop_record)
     print(sweep.format_summary(result))
+    return 0
+
+
+MAX_MULTIBODY_WALL = 86400.0  # [s] a --model multibody sweep estimated to take longer is refused
+
+
+def _multibody_sweep(spec, args) -> int:
+    """sweep --model multibody: walking_crosscheck.run_walking_sweep over the spec's cases and policies."""
+    from drake_slip import sweep
+    from drake_slip.multibody.walking_crosscheck import format_walking_summary, run_walking_sweep
+
+    cases = spec.cases()
+    workers = args.workers or os.cpu_count() or 1
+    simulated = sum(sweep.case_config(spec, case).duration for case in cases) * len(spec.policies)
+    wall = simulated * SIMULATE_COST["multibody"][0] / min(workers, max(len(cases) * len(spec.policies), 1))
+    estimate = f"about {_human_time(wall)} for {len(cases) * len(spec.policies)} biped walks on {workers} processes"
+    if wall > MAX_MULTIBODY_WALL:
+        raise UsageError(
+            f"this --model multibody sweep is out of proportion: {estimate} (refused above "
+            f"{_human_time(MAX_MULTIBODY_WALL)}); give fewer cases or policies"
+        )
+    if wall > NOTE_WALL:
+        print(f"drake-slip: note: this sweep will take {estimate}", file=sys.stderr, flush=True)
+    progress, done = sweep.ProgressBar(sys.stderr), [0]
+    total = len(cases) * len(spec.policies)
+
+    def one_more():
+        done[0] += 1
+        progress(done[0], total)
+
+    try:
+        target, rows = run_walking_sweep(
+            spec, args.out, policies=spec.policies, workers=workers, force=args.force, progress=one_more
+        )
+    except sweep.SweepError as e:  # a busy --out: one line
+        raise UsageError(str(e)) from None
+    finally:
+        progress.close()
+    print(format_walking_summary(rows))
+    print(f"wrote {target}")
     return 0
 
 

@@ -1049,7 +1049,7 @@ def _check_target(out: Path, spec: SweepSpec, force: bool) -> None:
 
 
 @contextlib.contextmanager
-def _folder_lock(out: Path):
+def folder_lock(out: Path):
     """Hold OUT's lock (an exclusive flock on OUT/LOCK, its fd yielded) for the block; SweepError
     at once if another sweep holds it. The kernel releases an flock when its holder dies, so a lock
     file left by a killed sweep blocks nothing; the file is removed on release."""
@@ -1090,13 +1090,13 @@ def _init_worker(parent: int, lock_fd: int) -> None:
     handles it; the worker does not keep the folder's lock and dies with its parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.close(lock_fd)  # (the parent's copy keeps the lock)
-    _die_with(parent)
+    die_with(parent)
 
 
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def _die_with(parent: int, poll: float = 0.5) -> None:
+def die_with(parent: int, poll: float = 0.5) -> None:
     """Make this process die when `parent` (its parent) does: the kernel's parent-death signal
     (Linux prctl), else a thread that polls os.getppid(). Without it, a SIGKILLed sweep's workers
     would wait for work forever."""
@@ -1150,7 +1150,7 @@ def run_sweep(
         raise ValueError(f"engine {spec.engine!r} cannot be loaded ({e}); choose another engine") from None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    with _folder_lock(out) as lock_fd:
+    with folder_lock(out) as lock_fd:
         return _run_locked(spec, out, lock_fd, executor, workers, force, progress, max_pending, figures, t0)
 
 

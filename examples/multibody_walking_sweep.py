@@ -17,34 +17,13 @@ Run: python examples/multibody_walking_sweep.py [--short] [--out DIR] [--workers
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
-from pathlib import Path
 
 from tqdm import tqdm
 
-from drake_slip.multibody.walking_crosscheck import summarize_walking, walking_spec, walking_sweep
-from drake_slip.outputs import atomic_write_text, check_writable
+from drake_slip.multibody.walking_crosscheck import format_walking_summary, run_walking_sweep, walking_spec
 from drake_slip.policy import STRATEGIES
-
-COLUMNS = (
-    "case", "mu", "reaction_delay", "step_model", "policy", "closed_form_recovers", "outcome_lipm",
-    "oracle_recoverable", "oracle_recoverable_2", "outcome_lipm_delayed", "outcome_lipm_same_start", "outcome_biped",
-    "agree_closed_form", "agree_lipm", "agree_oracle", "agree_lipm_delayed", "agree_lipm_same_start", "swing_time",
-    "recovery_steps_lipm", "recovery_steps_biped", "slip_t_lipm", "slip_t_biped", "onset_difference",
-    "first_slide_lipm", "first_slide_biped", "first_slide_end_lipm", "first_slide_end_biped", "slide_difference",
-    "first_slide_lipm_same_start", "slide_difference_same_start", "termination_biped",
-)  # fmt: skip
-
-
-VERDICTS = (
-    ("agree_closed_form", "closed form (at the LIPM's onset)"),
-    ("agree_lipm", "LIPM simulation"),
-    ("agree_oracle", "oracle (at the LIPM's onset)"),
-    ("agree_lipm_delayed", "LIPM simulation, swing-delayed"),
-    ("agree_lipm_same_start", "LIPM from the biped's patch state"),
-)
+from drake_slip.sweep import SweepError
 
 
 def main(argv=None) -> int:
@@ -66,41 +45,15 @@ def main(argv=None) -> int:
         parser.error(f"--policy must be among {', '.join(STRATEGIES)}, got {args.policy!r}")
     if n_mu < 1 or n_delay < 1 or args.workers < 1:
         parser.error(f"--n-mu, --n-delay and --workers must be >= 1, got {n_mu}, {n_delay}, {args.workers}")
-    target = Path(args.out) / "walking_sweep.csv"
     try:
-        check_writable([target], force=args.force)
         spec = walking_spec(n_mu, n_delay, duration=duration)
-        total = len(spec.cases()) * len(policies)
         # Progress per case on a terminal (nothing elsewhere).
-        with tqdm(total=total, desc="walking sweep", unit="case", disable=None) as bar:
-            rows = walking_sweep(spec, policies=policies, workers=args.workers, progress=lambda: bar.update(1))
-    except (FileExistsError, ValueError) as e:
+        with tqdm(total=len(spec.cases()) * len(policies), desc="walking sweep", unit="case", disable=None) as bar:
+            target, rows = run_walking_sweep(spec, args.out, policies=policies, workers=args.workers, force=args.force,
+                                             progress=lambda: bar.update(1))  # fmt: skip
+    except (FileExistsError, ValueError, SweepError) as e:  # SweepError: --out is in use by another run
         parser.error(str(e))
-    text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(target, text.getvalue())
-    for policy in policies:
-        mine = [r for r in rows if r["policy"] == policy]
-        s = summarize_walking(mine)
-        n = s["cases"]
-        print(f"policy {policy}: {n} cases; the biped fell in {s['biped_fell']}, the LIPM in {s['lipm_fell']}")
-        for key, label in VERDICTS:
-            print(f"  {label:<36} agrees with the biped {s[key]:>4} / {n}  ({100.0 * s[key] / n:5.1f} %)")
-        (m, p95, mx), (sm, sp95, smx) = s["onset_difference"], s["slide_difference"]
-        print(f"  first slip onset difference: median {1e3 * m:.2f} ms, p95 {1e3 * p95:.2f} ms, max {1e3 * mx:.2f} ms")
-        print(f"  first slide distance difference ({s['slides_compared']} slides ended by a slip end in both): "
-              f"median {100 * sm:.2f} %, p95 {100 * sp95:.2f} %, max {100 * smx:.2f} %")  # fmt: skip
-        sm, sp95, smx = s["slide_difference_same_start"]
-        print(f"  ... against the LIPM from the biped's patch state ({s['slides_compared_same_start']} slides): "
-              f"median {100 * sm:.2f} %, p95 {100 * sp95:.2f} %, max {100 * smx:.2f} %")  # fmt: skip
-        for r in mine:
-            if not r["agree_lipm"]:
-                print(f"  LIPM and biped disagree: mu={r['mu']:.3f} delay={r['reaction_delay']:.3f} s: LIPM "
-                      f"{r['outcome_lipm']} ({r['recovery_steps_lipm']} steps), biped {r['outcome_biped']} "
-                      f"({r['recovery_steps_biped']} steps, swing {1e3 * r['swing_time']:.0f} ms), swing-delayed LIPM "
-                      f"{r['outcome_lipm_delayed']}, oracle recoverable: {r['oracle_recoverable']}")  # fmt: skip
+    print(format_walking_summary(rows))
     print(f"wrote {target}")
     return 0
 

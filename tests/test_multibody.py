@@ -7,6 +7,7 @@ import csv
 import dataclasses
 import functools
 import importlib.util
+import io
 import json
 import math
 import subprocess
@@ -618,3 +619,62 @@ def test_walking_sweep_script_writes_its_table(tmp_path, capsys):
     assert "LIPM simulation                      agrees with the biped    1 / 1" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         script.main(["--short", "--out", str(tmp_path)])
+
+
+def test_cli_sweep_model_multibody_writes_the_crosscheck_table(tmp_path, capsys):
+    """`drake-slip sweep --model multibody` runs each case and policy in the LIPM and on the biped:
+    one row each in walking_sweep.csv, the LIPM's outcome that of the exact engine on the same case,
+    each verdict's agreement that of its outcome with the biped's; the summary per policy; a second
+    run into the folder without --force is refused in one line and leaves the table as it was."""
+    from drake_slip.cli import main
+    from drake_slip.sweep import SweepSpec, case_config
+
+    out = tmp_path / "mb"
+    argv = ["sweep", "--model", "multibody", "--out", str(out), "--mu", "0.1,0.04", "--delay", "0.2",
+            "--step-model", "at-rest", "--duration", "0.8", "--policy", "paper,hybrid", "--workers", "2"]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "policy paper: 2 cases" in printed and "policy hybrid: 2 cases" in printed
+    table = (out / "walking_sweep.csv").read_bytes()
+    rows = list(csv.DictReader(io.StringIO(table.decode())))
+    assert [(r["mu"], r["policy"]) for r in rows] == [("0.1", "paper"), ("0.1", "hybrid"), ("0.04", "paper"),
+                                                      ("0.04", "hybrid")]  # fmt: skip
+    spec = SweepSpec(mu=(0.1, 0.04), reaction_delay=0.2, step_model="at_rest", duration=0.8)
+    for case, pair in zip(spec.cases(), (rows[:2], rows[2:]), strict=True):
+        for row in pair:
+            assert row["outcome_lipm"] == run_exact(case_config(spec, case, row["policy"])).outcome
+            biped_survives = survives(row["outcome_biped"])
+            assert row["agree_lipm"] == str(survives(row["outcome_lipm"]) == biped_survives)
+            assert row["agree_oracle"] == str((row["oracle_recoverable"] == "True") == biped_survives)
+    assert main(argv) == 2
+    assert "pass --force" in capsys.readouterr().err and (out / "walking_sweep.csv").read_bytes() == table
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [(["--engine", "drake"], "leave out --engine"), (["--chunk-size", "5"], "no chunks"),
+     (["--scheduler", "tcp://127.0.0.1:1"], "not on a Dask scheduler"),
+     (["--samples", "100000", "--mu", "0.02:0.3"], "out of proportion: about")],
+)  # fmt: skip
+def test_cli_sweep_model_multibody_refuses_what_it_cannot_do(tmp_path, capsys, extra, words):
+    """What a multibody sweep cannot do (another engine, chunks, a Dask cluster) or a sweep of days is
+    refused up front in one line, exit 2, with nothing written."""
+    from drake_slip.cli import main
+
+    out = tmp_path / "mb"
+    assert main(["sweep", "--model", "multibody", "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
+    assert not out.exists()
+
+
+def test_cli_sweep_model_multibody_refuses_a_folder_in_use(tmp_path, capsys):
+    """While another sweep holds the folder's lock, a multibody sweep into it is refused in one line."""
+    from drake_slip.cli import main
+    from drake_slip.sweep import folder_lock
+
+    with folder_lock(tmp_path):
+        assert main(["sweep", "--model", "multibody", "--out", str(tmp_path), "--duration", "0.5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "in use by another sweep" in err[0], err
+    assert not (tmp_path / "walking_sweep.csv").exists()

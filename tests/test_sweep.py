@@ -654,7 +654,7 @@ import os, time
 from drake_slip import sweep
 sweep._PR_SET_PDEATHSIG = -1  # prctl refuses it, as where there is no prctl: the polling thread takes over
 if os.fork() == 0:
-    sweep._die_with(os.getppid(), poll=0.05)
+    sweep.die_with(os.getppid(), poll=0.05)
     print(os.getpid(), flush=True)  # armed
     time.sleep(60)
     os._exit(0)

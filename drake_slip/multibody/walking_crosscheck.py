@@ -26,8 +26,13 @@ distances are compared like for like only when both first slides end by a slip e
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import io
 import math
+import os
+import signal
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -38,8 +43,28 @@ from drake_slip.labels import Mode
 from drake_slip.multibody.biped_builder import run_biped
 from drake_slip.multibody.swing import RECOVERY
 from drake_slip.oracle import recoverability
+from drake_slip.outputs import atomic_write_text, check_writable
+from drake_slip.policy import STRATEGIES
 
 STEP_KINDS = ("heel_strike", "recovery_step")
+CROSSCHECK_CSV = "walking_sweep.csv"  # the table run_walking_sweep writes
+# The table's columns (a row holds more: the LIPM's sweep row and the biped's result).
+COLUMNS = (
+    "case", *sweep.DIMENSIONS, "policy", "closed_form_recovers", "outcome_lipm",
+    "oracle_recoverable", "oracle_recoverable_2", "outcome_lipm_delayed", "outcome_lipm_same_start", "outcome_biped",
+    "agree_closed_form", "agree_lipm", "agree_oracle", "agree_lipm_delayed", "agree_lipm_same_start", "swing_time",
+    "recovery_steps_lipm", "recovery_steps_biped", "slip_t_lipm", "slip_t_biped", "onset_difference",
+    "first_slide_lipm", "first_slide_biped", "first_slide_end_lipm", "first_slide_end_biped", "slide_difference",
+    "first_slide_lipm_same_start", "slide_difference_same_start", "termination_biped",
+)  # fmt: skip
+# (summary key, the LIPM verdict it counts) of summarize_walking, in the order they are printed.
+VERDICTS = (
+    ("agree_closed_form", "closed form (at the LIPM's onset)"),
+    ("agree_lipm", "LIPM simulation"),
+    ("agree_oracle", "oracle (at the LIPM's onset)"),
+    ("agree_lipm_delayed", "LIPM simulation, swing-delayed"),
+    ("agree_lipm_same_start", "LIPM from the biped's patch state"),
+)
 
 
 class Slide(NamedTuple):
@@ -191,26 +216,95 @@ def walking_sweep(
     spec: sweep.SweepSpec, *, policies=("paper",), workers: int = 1, progress=None, **biped_options
 ) -> list[dict]:
     """compare_walking_case for every case of `spec` and policy, in case then policy order, on
-    `workers` processes (forked; the diagrams are built inside them); `progress()` is called after
-    each row."""
+    `workers` processes (forked, dying with this one; the diagrams are built inside them);
+    `progress()` is called after each row."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    policies = tuple(policies)
+    if not policies or any(p not in STRATEGIES for p in policies):
+        raise ValueError(f"policies must be among {', '.join(STRATEGIES)}, got {policies!r}")
     jobs = [(spec, case, policy, biped_options) for case in spec.cases() for policy in policies]
     done = progress or (lambda: None)
+    rows = []
     if workers == 1 or len(jobs) < 2:
-        rows = []
         for job in jobs:
             rows.append(_row(job))
             done()
         return rows
     import multiprocessing
 
-    with multiprocessing.get_context("fork").Pool(workers) as pool:
-        rows = []
+    with multiprocessing.get_context("fork").Pool(workers, initializer=_init_worker, initargs=(os.getpid(),)) as pool:
         for row in pool.imap(_row, jobs, chunksize=1):
             rows.append(row)
             done()
-        return rows
+    return rows
+
+
+def _init_worker(parent: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    sweep.die_with(parent)
+
+
+def run_walking_sweep(spec: sweep.SweepSpec, out, *, policies=("paper",), workers: int = 1, force: bool = False,
+                      progress=None) -> tuple[Path, list[dict]]:  # fmt: skip
+    """walking_sweep into the folder `out`: its rows as OUT/CROSSCHECK_CSV (COLUMNS), written at
+    once when every row is done (a killed run leaves no partial table). The folder is locked as a
+    sweep's is (a second run into it is refused); an existing table is kept unless `force`.
+    Returns the table's path and the rows."""
+    out = Path(out)
+    target = out / CROSSCHECK_CSV
+    check_writable([target], force=force)
+    out.mkdir(parents=True, exist_ok=True)
+    with sweep.folder_lock(out):
+        check_writable([target], force=force)  # (another run may have finished in between)
+        rows = walking_sweep(spec, policies=policies, workers=workers, progress=progress)
+        atomic_write_text(target, csv_text(rows))
+    return target, rows
+
+
+def csv_text(rows: list[dict]) -> str:
+    """The rows as CSV text, the COLUMNS in order."""
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return text.getvalue()
+
+
+def format_walking_summary(rows: list[dict]) -> str:
+    """Per policy: how often each LIPM verdict agrees with the biped, the onset and slide-distance
+    differences, and every case where the LIPM's simulation and the biped disagree."""
+    lines = []
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == policy]
+        s = summarize_walking(mine)
+        n = s["cases"]
+        lines.append(f"policy {policy}: {n} cases; the biped fell in {s['biped_fell']}, the LIPM in {s['lipm_fell']}")
+        for key, label in VERDICTS:
+            lines.append(f"  {label:<36} agrees with the biped {s[key]:>4} / {n}  ({100.0 * s[key] / n:5.1f} %)")
+        lines.append("  first slip onset difference: " + _spread(s["onset_difference"], 1e3, "ms"))
+        lines.append(f"  first slide distance difference ({s['slides_compared']} slides ended by a slip end in both): "
+                     + _spread(s["slide_difference"], 100.0, "%"))  # fmt: skip
+        lines.append(f"  ... against the LIPM from the biped's patch state ({s['slides_compared_same_start']} slides): "
+                     + _spread(s["slide_difference_same_start"], 100.0, "%"))  # fmt: skip
+        for r in mine:
+            if not r["agree_lipm"]:
+                swing = f", swing {1e3 * r['swing_time']:.0f} ms" if math.isfinite(r["swing_time"]) else ""
+                lines.append(
+                    f"  LIPM and biped disagree: mu={r['mu']:.3f} delay={r['reaction_delay']:.3f} s: LIPM "
+                    f"{r['outcome_lipm']} ({r['recovery_steps_lipm']} steps), biped {r['outcome_biped']} "
+                    f"({r['recovery_steps_biped']} steps{swing}), swing-delayed LIPM "
+                    f"{r['outcome_lipm_delayed']}, oracle recoverable: {r['oracle_recoverable']}"
+                )
+    return "\n".join(lines)
+
+
+def _spread(values: tuple, scale: float, unit: str) -> str:
+    """'median M unit, p95 P unit, max X unit' of (median, p95, max), or 'none' when there were none."""
+    if not all(math.isfinite(v) for v in values):
+        return "none"
+    m, p95, mx = (scale * v for v in values)
+    return f"median {m:.2f} {unit}, p95 {p95:.2f} {unit}, max {mx:.2f} {unit}"
 
 
 def _row(job) -> dict:
