@@ -12,8 +12,10 @@ that verdict round, stop its reaction clock and leave it stepping late or not at
   fall): if the ankle law alone does not fall within `horizon`, it takes no step, and trusts that
   verdict until it expires (Memory.safe_until: no lookahead at all in between); otherwise it steps
   now, at the first landing the lookahead shows to recover: a landing stable with the policy's step
-  margin where one recovers, else the oracle's candidates nearest the foot (at most BUDGET
-  continuations a tick, so the worst tick fits a few milliseconds);
+  margin where one recovers, else the oracle's candidates nearest the foot: at most LANDINGS of
+  them, and in one tick only until the continuations have simulated EVENT_BUDGET events (the next
+  tick goes on from the next candidate: Memory.next_landing), so the worst tick fits the control
+  period's budget of a few milliseconds;
 - if no landing recovers now, it takes the paper's step (policy.recovery_landing) if the paper's
   controller recovers from it (with a second step), or on the last tick before the foreseen fall;
   else it waits (a step may recover later: the slide ending, the foot reaching other ground) and
@@ -40,7 +42,8 @@ from drake_slip.validation import require_positive
 __all__ = ["HORIZON", "HybridStrategy"]
 
 HORIZON = 3.0  # [s] looked ahead from a due tick: a fall that has not come by then is not foreseen
-BUDGET = 12  # continuations simulated at most per tick (each 0.1-0.8 ms): the worst tick, docs/oracle.md
+LANDINGS = 10  # landings tried at most before it falls back on the paper's step or waits
+EVENT_BUDGET = 30  # events simulated in one tick (~0.1 ms each) before the next landing waits for the next tick
 MAX_WAIT = 0.008  # [s] while no step recovers, it looks again after 1, 2, 4, ... ticks, at most this long
 
 
@@ -83,18 +86,23 @@ class HybridStrategy:
             last == -math.inf or t >= last + policy.min_step_interval - 1e-9  # (-inf + inf is NaN)
         )
         if not due or t < safe_until:
-            return Decision(u, NO_STEP, region, Memory(active, since, last, safe_until))
+            return Decision(u, NO_STEP, region, Memory(active, since, last, safe_until, memory.next_landing))
         self.lookaheads += 1
-        end = t + self.horizon
+        end, events = t + self.horizon, self.look.events
         snap = Snapshot(round(t / self.h), t, x, mode, u, memory, u, law.memory)
         until = self.look.law_future(snap, end)
         if until > t:
             return Decision(u, NO_STEP, region, Memory(active, since, last, until))
         fall = self.look.fall_time
-        for landing in self._landings(snap)[: BUDGET - 2]:  # the law's, these and the paper step's
-            until = self.look.step_future(snap, landing, end)
+        landings = self._landings(snap)[:LANDINGS]
+        first = min(int(memory.next_landing), len(landings))
+        for i in range(first, len(landings)):
+            if i > first and self.look.events - events >= EVENT_BUDGET and fall > t + 2.0 * self.h:
+                # Out of this tick's budget (one landing at least a tick): the next tick goes on from this one.
+                return Decision(u, NO_STEP, region, Memory(active, since, last, t + 0.5 * self.h, i))
+            until = self.look.step_future(snap, landings[i], end)
             if until > t:
-                return Decision(u, StepRequest(1.0, landing), region, Memory(active, since, t, until))
+                return Decision(u, StepRequest(1.0, landings[i]), region, Memory(active, since, t, until))
         # No single step recovers now. The paper's step, if the paper's controller (a second step
         # after min_step_interval) recovers from it, or if this is the last tick before the fall;
         # else wait: a step may recover later (the slide ending, the foot reaching other ground).

@@ -110,7 +110,7 @@ class Lookahead:
     `step_works(snap, landing, end)`: a recovery step at the snapshot's tick, then the law to `end`
     [s]: does the walker survive? `law_works(snap, end)`: the same without a step.
     `landing_intervals` and `candidates` give the closed-form landings a search tries.
-    `simulations` counts the continuations run.
+    `simulations` counts the continuations run, `events` the events they simulated.
     """
 
     def __init__(self, config):
@@ -127,6 +127,7 @@ class Lookahead:
         )
         self.reach, self.max_step = config.max_reach, config.policy.max_step_length
         self.simulations = 0
+        self.events = 0  # the events those continuations simulated (their cost: ~0.1 ms each)
         self.fall_time = math.inf  # [s] of the fall in the last `future`, inf if none
         self._safe_x = _safe_ground_start(config)
         # The paper's controller itself, steps on: what it would make of a step it took.
@@ -171,6 +172,7 @@ class Lookahead:
         inf if it is safe for good, else the end time [s] (no fall before it)."""
         self.simulations += 1
         engine.run(k, until=self.safe)
+        self.events += len(engine.records)
         self.fall_time = engine.t if engine.fell else math.inf
         if engine.fell:
             return -math.inf

@@ -87,6 +87,7 @@ class Memory(NamedTuple):
     last_step_at: float = -math.inf  # [s] of the last recovery step
     safe_until: float = -math.inf  # [s] "hybrid": the lookahead showed no fall before this time
     #   (inf: never) following the ankle law, so no step is needed before it
+    next_landing: float = 0.0  # "hybrid": the landing candidate to try first (a tick out of budget stopped there)
 
 
 class Decision(NamedTuple):
@@ -153,7 +154,7 @@ def decide(
             last_step = t
     else:
         since = math.nan
-    return Decision(u_r, step, region, Memory(active, since, last_step, memory.safe_until))
+    return Decision(u_r, step, region, Memory(active, since, last_step, memory.safe_until, memory.next_landing))
 
 
 def _checked_arguments(policy, p, mode, terrain, step_model, x, t, memory) -> tuple[float, Mode]:

@@ -106,7 +106,8 @@ class RecoveryController(LeafSystem):
         else:
             decision = decide(self.policy, self.params, self.terrain, self.step_model, x, mode, t, memory)
         new = [float(v) for v in decision.memory]
-        value.set_value((decision, None if struct.pack("4d", *new) == struct.pack("4d", *stored) else new))
+        same = struct.pack(_MEMORY_FORMAT, *new) == struct.pack(_MEMORY_FORMAT, *stored)
+        value.set_value((decision, None if same else new))
 
     def _remember(self, context, state):
         new = self._decision.Eval(context)[1]
@@ -118,3 +119,4 @@ class RecoveryController(LeafSystem):
 
 _DID_NOTHING = EventStatus.DidNothing()
 _MODES = {float(m): m for m in Mode}
+_MEMORY_FORMAT = f"{len(Memory._fields)}d"  # the memory as packed doubles, to compare it bit for bit
