@@ -29,7 +29,7 @@ from drake_slip.errors import SimulationError
 from drake_slip.hybrid import EventKind, EventRecord, WalkerState, leave_reach
 from drake_slip.multibody.adapter import ModeThresholds
 from drake_slip.multibody.biped import BipedPlant, add_biped_plant, set_biped_state
-from drake_slip.multibody.builder import MAX_FOOT_PITCH
+from drake_slip.multibody.builder import monitor_end
 from drake_slip.multibody.events import interpolate_state
 from drake_slip.multibody.height_and_ankle import HeightGains
 from drake_slip.multibody.stance import StanceAdapter
@@ -222,19 +222,9 @@ def make_biped_simulator(diagram, handles: BipedHandles, *, max_reach: float = 0
 
     def monitor(root_context):
         x = biped.plant.GetPositionsAndVelocities(plant_context)
-        if not np.isfinite(x).all():
-            return EventStatus.ReachedTermination(diagram, "the multibody state is not finite")
         foot = i.feet[adapter.stance(adapter_context)]
-        delta = x[i.body_x] - x[foot.x]
-        if abs(delta) > max_reach:
-            return EventStatus.ReachedTermination(
-                diagram, f"|delta| = {abs(delta):.3f} m exceeds the leg reach {max_reach} m"
-            )
-        if abs(x[foot.pitch]) > MAX_FOOT_PITCH:
-            return EventStatus.ReachedTermination(
-                diagram, f"fell: the stance foot tipped (pitch {x[foot.pitch]:.3f} rad beyond {MAX_FOOT_PITCH} rad)"
-            )
-        return EventStatus.Succeeded()
+        why = monitor_end(x, x[i.body_x] - x[foot.x], x[foot.pitch], max_reach)
+        return EventStatus.Succeeded() if why is None else EventStatus.ReachedTermination(diagram, why)
 
     simulator.set_monitor(monitor)
     return simulator

@@ -143,21 +143,24 @@ def make_multibody_simulator(diagram, handles: MultibodyHandles, *, max_reach: f
 
     def monitor(root_context):
         x = walker.plant.GetPositionsAndVelocities(plant_context)
-        leg = leg_geometry(x, c)
-        if not np.isfinite(x).all():
-            return EventStatus.ReachedTermination(diagram, "the multibody state is not finite")
-        if abs(leg.delta) > max_reach:
-            return EventStatus.ReachedTermination(
-                diagram, f"fell: |delta| = {abs(leg.delta):.3f} m exceeds the leg reach {max_reach} m"
-            )
-        if abs(x[c.pitch]) > MAX_FOOT_PITCH:
-            return EventStatus.ReachedTermination(
-                diagram, f"fell: the foot tipped (pitch {x[c.pitch]:.3f} rad beyond {MAX_FOOT_PITCH} rad)"
-            )
-        return EventStatus.Succeeded()
+        why = monitor_end(x, leg_geometry(x, c).delta, x[c.pitch], max_reach)
+        return EventStatus.Succeeded() if why is None else EventStatus.ReachedTermination(diagram, why)
 
     simulator.set_monitor(monitor)
     return simulator
+
+
+def monitor_end(x: np.ndarray, delta: float, pitch: float, max_reach: float) -> str | None:
+    """Why a multibody run must stop now, or None: the plant state `x` is not finite, |delta| [m]
+    exceeds `max_reach` [m] (end_of_run then applies the LIPM's reach rule), or the stance foot's
+    `pitch` [rad] is beyond MAX_FOOT_PITCH (it tipped onto its heel or toe: a fall)."""
+    if not np.isfinite(x).all():
+        return "the multibody state is not finite"
+    if abs(delta) > max_reach:
+        return f"|delta| = {abs(delta):.3f} m exceeds the leg reach {max_reach} m"
+    if abs(pitch) > MAX_FOOT_PITCH:
+        return f"fell: the stance foot tipped (pitch {pitch:.3f} rad beyond {MAX_FOOT_PITCH} rad)"
+    return None
 
 
 def lipm_logs(handles: MultibodyHandles, root_context) -> dict:
