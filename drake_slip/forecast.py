@@ -29,7 +29,7 @@ import numbers
 from dataclasses import dataclass
 
 from drake_slip.exact import TIE, Engine
-from drake_slip.hybrid import EventKind, WalkerState, require_consistent_mode, saturate
+from drake_slip.hybrid import EventKind, WalkerState, checked_situation
 from drake_slip.labels import Mode
 from drake_slip.validation import require_finite, require_positive
 
@@ -89,11 +89,7 @@ def forecast_first_step(
         raise ValueError("forecast_first_step needs the closed-loop controller with steps enabled")
     t = require_finite("t", t)
     horizon = require_positive("horizon", horizon)
-    if isinstance(state, str) or not hasattr(state, "__len__") or len(state) != 4:
-        raise ValueError(f"state must be (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s], got {state!r}")
-    x = WalkerState(*(require_finite(f"state.{n}", v) for n, v in zip(WalkerState._fields, state, strict=True)))
-    u_r = saturate(require_finite("u_r", u_r), config.params)
-    mode = require_consistent_mode(x, Mode.parse(mode), u_r, config.params, config.terrain)
+    x, u_r, mode = checked_situation(state, mode, u_r, config.params, config.terrain)
     # The paper policy's landing with no length limit; the hybrid strategy's landings are within it.
     policy = config.policy
     if policy.strategy == "paper":

@@ -220,6 +220,17 @@ def require_consistent_mode(x: WalkerState, mode: Mode, u_r: float, p: WalkerPar
     return mode
 
 
+def checked_situation(state, mode, u_r, p: WalkerParams, terrain) -> tuple[WalkerState, float, Mode]:
+    """(x, u_r, mode) of a situation a caller gives: `state` (x_c, x_c_dot, x_f, x_f_dot) [m, m/s,
+    m, m/s], each finite; u_r [m] finite and saturated; `mode` (a Mode or its name) one the state
+    may be in (require_consistent_mode). ValueError naming the field otherwise."""
+    if isinstance(state, str) or not hasattr(state, "__len__") or len(state) != 4:
+        raise ValueError(f"state must be (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s], got {state!r}")
+    x = WalkerState(*(require_finite(f"state.{n}", v) for n, v in zip(WalkerState._fields, state, strict=True)))
+    u_r = saturate(require_finite("u_r", u_r), p)
+    return x, u_r, require_consistent_mode(x, Mode.parse(mode), u_r, p, terrain)
+
+
 def _record(t, kind, before, mode_before, after, mode_after, terrain) -> EventRecord:
     return EventRecord(t, kind, before, mode_before, after, mode_after, terrain.mu_at(after.x_f))
 

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from drake_slip.exact import TIE, Engine
-from drake_slip.hybrid import NO_STEP, EventKind, StepRequest, WalkerState, require_consistent_mode, saturate
+from drake_slip.hybrid import NO_STEP, EventKind, StepRequest, WalkerState, checked_situation, saturate
 from drake_slip.labels import Mode, Region
 from drake_slip.policy import CONE_CLEARANCE, Decision, Memory, decide
 from drake_slip.validation import require_finite, require_positive
@@ -502,11 +502,7 @@ def recoverability(config, t, state, mode, u_r=0.0, *, horizon=None, two_steps=T
     if config.constant_ankle is not None:
         raise ValueError("recoverability needs the closed-loop controller: config.constant_ankle must be None")
     t = require_finite("t", t)
-    if isinstance(state, str) or not hasattr(state, "__len__") or len(state) != 4:
-        raise ValueError(f"state must be (x_c, x_c_dot, x_f, x_f_dot) [m, m/s, m, m/s], got {state!r}")
-    x = WalkerState(*(require_finite(f"state.{n}", v) for n, v in zip(WalkerState._fields, state, strict=True)))
-    u_r = saturate(require_finite("u_r", u_r), config.params)
-    mode = require_consistent_mode(x, Mode.parse(mode), u_r, config.params, config.terrain)
+    x, u_r, mode = checked_situation(state, mode, u_r, config.params, config.terrain)
     end = config.duration if horizon is None else t + require_positive("horizon", horizon)
     for name, flag in (("two_steps", two_steps), ("detail", detail)):
         if not isinstance(flag, bool):
